@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(dem VERSION 0.1.0 LANGUAGES C CXX)
+
+# dem: discrete element simulation of a cohesive agglomerate breaking up in a
+# vertically vibrated granular bed. One target per folder:
+#   dem::graph        graph/        persistent JKR bond network (Boost.Graph)
+#   dem::lib          lib/          scene, particle state, contact laws, neighbours, output
+#   dem::integrators  integrators/  time integrators behind one interface
+#   dem               tools/        the command-line program
+include(CTest)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DEM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DEM_WERROR "Treat compiler warnings as errors" OFF)
+
+add_library(dem_warnings INTERFACE)
+target_compile_options(dem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion-null)
+if(DEM_WERROR)
+  target_compile_options(dem_warnings INTERFACE -Werror)
+endif()
+if(DEM_SANITIZE)
+  target_compile_options(dem_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(dem_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
+find_package(Boost 1.74 REQUIRED COMPONENTS graph)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(toml11 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+
+add_subdirectory(graph)
+add_subdirectory(lib)
+add_subdirectory(integrators)
+add_subdirectory(tools)
+
+if(BUILD_TESTING)
+  find_package(doctest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,60 @@
+#pragma once
+// The persistent JKR bond network of the agglomerate, a Boost.Graph undirected graph whose
+// vertices are the cohesive particles and whose edges are the bonds that exist now.
+// Bond state (formation time, JKR history) lives on the edges. Every formation and
+// rupture is recorded as a BondEvent. Cluster sizes (connected components by bonds) are
+// maintained incrementally: a union on formation; on rupture, a search of the affected
+// component only.
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "dem/graph/bond_event.hpp"
+
+namespace dem::graph {
+
+// State carried by one bond (one edge).
+struct Bond {
+  double formed_at_s = 0.0;
+  double max_overlap_m = 0.0;  // largest overlap reached while bonded (JKR loading history)
+};
+
+class BondNetwork {
+ public:
+  // `members`: the particle ids of the cohesive particles, one vertex each. Ids need not be
+  // contiguous; `id_limit` is one more than the largest particle id of the whole system, so
+  // that membership is an O(1) lookup.
+  BondNetwork(std::vector<ParticleId> members, std::size_t id_limit);
+  ~BondNetwork();
+  BondNetwork(BondNetwork&&) noexcept;
+  BondNetwork& operator=(BondNetwork&&) noexcept;
+
+  std::size_t member_count() const;               // N0
+  bool is_member(ParticleId id) const;
+  std::span<const ParticleId> members() const;
+
+  bool bonded(ParticleId i, ParticleId j) const;
+  const Bond* bond(ParticleId i, ParticleId j) const;   // nullptr when not bonded
+
+  // Record an event and update the graph and the clusters. Preconditions (checked, throw
+  // std::logic_error): both are members; `formed` only for an unbonded pair, `ruptured`
+  // only for a bonded one.
+  void record(const BondEvent& event);
+  void note_overlap(ParticleId i, ParticleId j, double overlap_m);  // update max_overlap_m
+
+  std::size_t bond_count() const;
+  std::size_t cluster_count() const;              // connected components (singletons count)
+  std::size_t largest_cluster_size() const;
+  std::size_t cluster_size_of(ParticleId id) const;
+
+  // The full event log in the order recorded, and a cursor for incremental writers.
+  std::span<const BondEvent> events() const;
+  std::size_t event_count() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dem::graph

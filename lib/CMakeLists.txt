@@ -1,0 +1,10 @@
+add_library(dem_lib
+  src/scene.cpp
+  src/scene_loader.cpp
+  src/run_writer.cpp
+)
+add_library(dem::lib ALIAS dem_lib)
+target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dem_lib
+  PUBLIC dem::graph Eigen3::Eigen fmt::fmt
+  PRIVATE dem_warnings toml11::toml11 HDF5::HDF5)

@@ -1,0 +1,116 @@
+#pragma once
+// A validated scene: everything a run needs, in SI units, with every default resolved.
+// Produced by load_scene() from a TOML file (plus --set overrides); nothing downstream
+// reads TOML. Optional parts are std::optional: an effect the scene does not list is
+// absent here and is never built.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dem/vec3.hpp"
+
+namespace dem {
+
+enum class RuptureCriterion { force_minimum, fixed_grip };
+enum class JkrDamping { none, tsuji };
+// standard: E* = 1/((1-nu1^2)/E1 + (1-nu2^2)/E2); paper_text: E* = E/(1-nu^2) as the
+// paper's text writes it (equal materials only).
+enum class ModulusMixing { standard, paper_text };
+enum class IntegratorKind { fixed };
+
+struct Material {
+  std::string name;
+  double diameter_m = 0.0;
+  double density_kg_per_m3 = 0.0;
+  double youngs_modulus_pa = 0.0;
+  double poisson_ratio = 0.0;
+  bool cohesive = false;
+  double surface_energy_j_per_m2 = 0.0;  // only meaningful when cohesive
+
+  double radius_m() const { return 0.5 * diameter_m; }
+  double mass_kg() const;  // density * pi d^3 / 6
+};
+
+// [contact.linear]: linear spring-dashpot for every pair that is not agglomerate-agglomerate.
+struct LinearContactSettings {
+  double stiffness_n_per_m = 0.0;
+  double restitution = 1.0;
+};
+
+// [contact.jkr]: Hertz-JKR between two cohesive particles. Present iff the scene lists it.
+struct JkrContactSettings {
+  RuptureCriterion rupture = RuptureCriterion::force_minimum;
+  JkrDamping damping = JkrDamping::tsuji;
+  double restitution = 0.9;  // target of the Tsuji damping
+  ModulusMixing modulus_mixing = ModulusMixing::standard;
+};
+
+// [walls.bottom]: smooth wall below the particles, linear spring on R - (z - z_w).
+struct BottomWallSettings {
+  double stiffness_n_per_m = 0.0;  // default: contact.linear.stiffness
+};
+
+// [vibration]: z_w(t) = offset + A sin(2 pi f t + phase). Needs [walls.bottom].
+struct VibrationSettings {
+  double frequency_hz = 0.0;
+  double amplitude_m = 0.0;  // resolved from phi when phi is given
+  double phase_rad = 0.0;
+  double offset_m = 0.0;
+  std::optional<double> phi;  // as given in the scene, if given
+};
+
+// [walls.top]: reflective plane at z.
+struct TopWallSettings {
+  double z_m = 0.0;
+};
+
+struct ParticleSpec {
+  Vec3 position_m;
+  Vec3 velocity_m_per_s;
+  std::uint32_t material = 0;  // index into Scene::materials
+};
+
+struct Scene {
+  std::string source_path;    // the file it was read from
+  std::string resolved_toml;  // the fully resolved scene as TOML text (stored in the output)
+
+  // [domain]: periodic in x and y.
+  double x_length_m = 0.0;
+  double y_length_m = 0.0;
+
+  std::optional<double> gravity_m_per_s2;  // [gravity] acceleration, along -z
+
+  std::vector<Material> materials;
+  LinearContactSettings linear;
+  std::optional<JkrContactSettings> jkr;
+
+  std::optional<BottomWallSettings> bottom_wall;
+  std::optional<VibrationSettings> vibration;
+  std::optional<TopWallSettings> top_wall;
+
+  // [particles]: lattice and/or explicit list, expanded; the agglomerate selection has
+  // already switched the selected lattice particles to the agglomerate material.
+  std::vector<ParticleSpec> particles;
+
+  // [integrator]
+  IntegratorKind integrator = IntegratorKind::fixed;
+  std::optional<double> dt_s;  // default: t_c/50 of the stiffest linear pair
+
+  // [neighbor]
+  double skin_m = 0.0;  // default: 0.1 * smallest diameter
+
+  // [run]: end time in seconds (from run.time, or run.periods * 1/frequency).
+  double end_time_s = 0.0;
+
+  // [output]
+  double series_interval_s = 0.0;
+  std::optional<double> snapshot_interval_s;
+
+  // Derived helpers.
+  bool has_cohesion() const { return jkr.has_value(); }
+  const Material* cohesive_material() const;  // first cohesive material, or nullptr
+};
+
+}  // namespace dem
