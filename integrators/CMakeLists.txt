@@ -1,6 +1,7 @@
 add_library(dem_integrators
   src/velocity_verlet.cpp
+  src/make_integrator.cpp
 )
 add_library(dem::integrators ALIAS dem_integrators)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dem_integrators PUBLIC dem::lib PRIVATE dem_warnings)
+target_link_libraries(dem_integrators PUBLIC dem::lib PRIVATE dem_warnings fmt::fmt)

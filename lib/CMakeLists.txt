@@ -1,4 +1,6 @@
 add_library(dem_lib
+  src/neighbor_search.cpp
+  src/system.cpp
   src/scene.cpp
   src/scene_loader.cpp
   src/run_writer.cpp

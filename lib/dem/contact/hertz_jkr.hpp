@@ -124,6 +124,24 @@ class HertzJkr {
   }
   double elastic_force(double overlap_m) const { return elastic_force_at_radius(contact_radius(overlap_m)); }
 
+  // Contact stiffness dF/d(delta) on the bonded branch at contact radius a.
+  double stiffness_at_radius(double a_m) const {
+    const double alpha = a_m / radius_scale_m_;
+    const double sqrt_alpha = std::sqrt(alpha);
+    return (force_scale_n_ / overlap_scale_m_) * (4.0 * alpha * alpha - 6.0 * sqrt_alpha) /
+           (2.0 * alpha - 1.0 / sqrt_alpha);
+  }
+  // A time scale for choosing a step: the shorter of half an oscillation about zero load
+  // and the Hertz impact duration 2.87 (m*^2 / (R* E*^2 v))^(1/5) at the given speed.
+  double contact_time(double impact_speed_m_per_s) const {
+    const double m_star = params_.reduced_mass_kg;
+    const double oscillation = std::numbers::pi * std::sqrt(m_star / stiffness_at_radius(zero_load_radius()));
+    const double e_star = params_.effective_modulus_pa;
+    const double hertz = 2.87 * std::pow(m_star * m_star / (params_.effective_radius_m * e_star * e_star *
+                                                            impact_speed_m_per_s), 0.2);
+    return std::min(oscillation, hertz);
+  }
+
   // Work done by the elastic force from overlap_from to overlap_to along the bonded
   // branch, integral of F d(delta) (closed form).
   double elastic_work(double overlap_from_m, double overlap_to_m) const {

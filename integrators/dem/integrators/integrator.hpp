@@ -1,0 +1,41 @@
+#pragma once
+// The time-integrator interface. Every integrator (fixed velocity Verlet now; adaptive
+// multirate and hybrid event-driven later) advances a System by one macro step at a time
+// and reports bond events through the System's bond network, so the run driver, the
+// observables and the output are the same for all of them. Integrators differ only at
+// construction (make_integrator).
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "dem/scene/scene.hpp"
+#include "dem/system.hpp"
+
+namespace dem {
+
+struct IntegratorStats {
+  std::uint64_t macro_steps = 0;
+  std::uint64_t particle_steps = 0;  // particles advanced, summed over steps (the cost unit)
+  std::uint64_t force_evaluations = 0;
+};
+
+class Integrator {
+ public:
+  virtual ~Integrator() = default;
+  virtual std::string kind() const = 0;
+  // Advance the system by one macro step; returns the step taken (s). The system's
+  // forces are consistent with its state on entry and on return.
+  virtual double step(System& system) = 0;
+  // The step the integrator would take next (s).
+  virtual double next_step_size() const = 0;
+  const IntegratorStats& stats() const { return stats_; }
+
+ protected:
+  IntegratorStats stats_;
+};
+
+// The integrator the scene asks for. Throws SceneError (key integrator.dt) when the
+// requested step is above the stability limit of the stiffest linear contact.
+std::unique_ptr<Integrator> make_integrator(const Scene& scene, const System& system);
+
+}  // namespace dem

@@ -1,0 +1,24 @@
+#pragma once
+// Fixed-step velocity Verlet (kick-drift-kick), second order and symplectic for
+// position-only forces:
+//   v(t+h/2) = v(t) + (h/2) a(t);  x(t+h) = x(t) + h v(t+h/2);  a(t+h) = F(x(t+h), v(t+h/2)) / m;
+//   v(t+h)   = v(t+h/2) + (h/2) a(t+h).
+// Velocity-dependent forces (dashpots) see the half-step velocity, as in LAMMPS.
+// Time is t0 + n h, counted in whole steps so that it does not drift.
+#include "dem/integrators/integrator.hpp"
+
+namespace dem {
+
+class VelocityVerlet final : public Integrator {
+ public:
+  explicit VelocityVerlet(double step_s, double start_time_s = 0.0) : step_s_(step_s), start_time_s_(start_time_s) {}
+  std::string kind() const override { return "fixed"; }
+  double step(System& system) override;
+  double next_step_size() const override { return step_s_; }
+
+ private:
+  double step_s_;
+  double start_time_s_;
+};
+
+}  // namespace dem

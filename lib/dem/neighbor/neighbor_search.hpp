@@ -1,0 +1,63 @@
+#pragma once
+// O(N) neighbour search on a cell grid, with a skin and displacement-triggered rebuilds.
+//
+// The grid covers the box's periodic x-y cross-section and, in z, only the slab the
+// particles occupy at the rebuild (not the 2000 d tall box). Cells are at least
+// (largest interaction range + skin) wide, so a half stencil of 13 neighbouring cells plus
+// the own cell finds every pair within range. Pairs are sorted into one PairList per
+// pair class (a pair class is an unordered pair of materials; each has its own contact
+// law). A rebuild is needed once some particle has moved more than skin/2 since the last
+// one (then no pair can have come within range unseen).
+#include <cstdint>
+#include <vector>
+
+#include "dem/neighbor/pair_list.hpp"
+#include "dem/particles.hpp"
+
+namespace dem {
+
+struct NeighborSearchConfig {
+  double x_length_m = 0.0;
+  double y_length_m = 0.0;
+  double skin_m = 0.0;
+  std::uint32_t material_count = 0;
+  // class_of_materials[a * material_count + b]: pair class of materials a and b, or -1 when
+  // such pairs do not interact.
+  std::vector<int> class_of_materials;
+  std::vector<double> class_range_m;  // interaction range of each class (without skin)
+};
+
+class NeighborSearch {
+ public:
+  NeighborSearch() = default;  // unconfigured; assign a configured one before use
+  explicit NeighborSearch(NeighborSearchConfig config);
+
+  // True when a rebuild is due: a displacement beyond skin/2 since the last build, or a
+  // position that is not finite (so that the caller's rebuild catches it).
+  bool needs_rebuild(const ParticleArrays& particles) const;
+
+  // Wraps x and y into the box, bins the particles and refills `lists` (one per class).
+  void build(ParticleArrays& particles, std::vector<PairList>& lists);
+
+  // Index of a particle whose position is not finite, or -1.
+  static std::int64_t first_non_finite(const ParticleArrays& particles);
+
+  std::uint64_t build_count() const { return build_count_; }
+  const PeriodicImages& images() const { return images_; }
+  const NeighborSearchConfig& config() const { return config_; }
+  std::size_t cell_count() const { return cell_start_.empty() ? 0 : cell_start_.size() - 1; }
+
+ private:
+  NeighborSearchConfig config_;
+  PeriodicImages images_;
+  std::vector<double> class_reach_squared_;  // (range + skin)^2
+  double cell_min_size_m_ = 0.0;
+  double half_skin_squared_ = 0.0;
+  std::vector<Vec3> position_at_build_;
+  std::vector<std::uint32_t> cell_start_;     // particles of cell c: cell_particle_[cell_start_[c] ..)
+  std::vector<std::uint32_t> cell_particle_;
+  std::vector<std::uint32_t> particle_cell_;
+  std::uint64_t build_count_ = 0;
+};
+
+}  // namespace dem

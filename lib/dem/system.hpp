@@ -1,0 +1,100 @@
+#pragma once
+// The simulated system: particle state plus exactly the force terms the scene asks for.
+// Built once from a validated Scene; an effect the scene does not list (cohesion, a wall,
+// gravity, snapshots) is not constructed and costs nothing at run time.
+//
+// Invariant: after construction and after every compute_forces(), `particles().force`
+// holds the contact and wall forces at the current positions, velocities and time, and
+// bond events up to that time are in the bond network.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dem/forces/pair_term.hpp"
+#include "dem/forces/walls.hpp"
+#include "dem/graph/bond_network.hpp"
+#include "dem/neighbor/neighbor_search.hpp"
+#include "dem/particles.hpp"
+#include "dem/scene/scene.hpp"
+
+namespace dem {
+
+class System {
+ public:
+  explicit System(const Scene& scene);
+  ~System();
+  System(const System&) = delete;
+  System& operator=(const System&) = delete;
+
+  const Scene& scene() const { return scene_; }
+  ParticleArrays& particles() { return particles_; }
+  const ParticleArrays& particles() const { return particles_; }
+
+  double time() const { return time_s_; }
+  void set_time(double t_s) { time_s_ = t_s; }
+
+  // Gravity along -z, if the scene has it (applied by the integrators in the kick).
+  bool has_gravity() const { return gravity_.has_value(); }
+  Vec3 gravity() const { return gravity_.value_or(Vec3{}); }
+
+  // Recompute forces at the current state and time (records bond events at this time).
+  void compute_forces();
+  // After the positions moved: reflective walls, then a neighbour rebuild if one is due.
+  // Throws NumericalError on non-finite state.
+  void after_drift();
+
+  // Bond network of the cohesive particles; nullptr when the scene has no cohesion.
+  graph::BondNetwork* bonds() { return bonds_.get(); }
+  const graph::BondNetwork* bonds() const { return bonds_.get(); }
+  const BottomWall* bottom_wall() const { return bottom_wall_ ? &*bottom_wall_ : nullptr; }
+  const TopWall* top_wall() const { return top_wall_ ? &*top_wall_ : nullptr; }
+
+  const std::vector<std::unique_ptr<PairTermBase>>& pair_terms() const { return pair_terms_; }
+  const NeighborSearch& neighbor_search() const { return neighbors_; }
+  const PeriodicImages& images() const { return neighbors_.images(); }
+
+  // Duration of the shortest linear contact (pairs and wall), and the default step t_c/50.
+  double shortest_contact_time() const { return shortest_contact_time_s_; }
+  double default_time_step() const { return shortest_contact_time_s_ / 50.0; }
+  // The velocity-Verlet stability bound of the stiffest linear contact, 2/omega_0.
+  double stability_limit() const { return stability_limit_s_; }
+
+  // Overlap bound: an overlap beyond this fraction of the contact distance stops the run.
+  static constexpr double kOverlapLimitFraction = 0.1;
+  // Per-particle reference scale for the energy blow-up check (m/s); see check_speeds.
+  double speed_limit() const { return speed_limit_m_per_s_; }
+  // Throws NumericalError if a velocity is not finite or above speed_limit().
+  void check_speeds() const;
+
+  // Indices (into particles()) of the cohesive particles, and the reference diameter d
+  // (of the cohesive material, else of the first material).
+  const std::vector<std::uint32_t>& cohesive_particles() const { return cohesive_particles_; }
+  double reference_diameter() const { return reference_diameter_m_; }
+
+  std::uint64_t force_evaluations() const { return force_evaluations_; }
+
+ private:
+  void rebuild_neighbors();
+  [[noreturn]] void report_overlap(std::uint32_t i, std::uint32_t j, double overlap, double contact_distance) const;
+
+  Scene scene_;
+  ParticleArrays particles_;
+  double time_s_ = 0.0;
+  std::optional<Vec3> gravity_;
+  std::unique_ptr<graph::BondNetwork> bonds_;
+  std::vector<PairList> pair_lists_;  // one per pair class
+  std::vector<std::unique_ptr<PairTermBase>> pair_terms_;  // pair_terms_[c] acts on pair_lists_[c]
+  std::vector<double> class_overlap_limit_m_;
+  std::optional<BottomWall> bottom_wall_;
+  std::optional<TopWall> top_wall_;
+  NeighborSearch neighbors_;
+  std::vector<std::uint32_t> cohesive_particles_;
+  double reference_diameter_m_ = 0.0;
+  double shortest_contact_time_s_ = 0.0;
+  double stability_limit_s_ = 0.0;
+  double speed_limit_m_per_s_ = 0.0;
+  std::uint64_t force_evaluations_ = 0;
+};
+
+}  // namespace dem

@@ -1,0 +1,249 @@
+#include "dem/system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+
+#include "dem/contact/hertz_jkr.hpp"
+#include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/numerical_error.hpp"
+#include "dem/scene/scene_loader.hpp"
+
+namespace dem {
+
+namespace {
+
+double reduced(double a, double b) { return a * b / (a + b); }
+
+JkrRuptureAt rupture_of(RuptureCriterion c) {
+  return c == RuptureCriterion::force_minimum ? JkrRuptureAt::force_minimum : JkrRuptureAt::fixed_grip;
+}
+
+HertzJkrParams jkr_params(const Material& a, const Material& b, const JkrContactSettings& settings) {
+  HertzJkrParams p;
+  p.effective_modulus_pa = settings.modulus_mixing == ModulusMixing::standard
+                               ? mixed_modulus(a.youngs_modulus_pa, a.poisson_ratio, b.youngs_modulus_pa, b.poisson_ratio)
+                               : a.youngs_modulus_pa / (1.0 - a.poisson_ratio * a.poisson_ratio);
+  p.effective_radius_m = reduced(a.radius_m(), b.radius_m());
+  // Unequal cohesive materials: geometric mean of the surface energies (equal ones: gamma).
+  p.surface_energy_j_per_m2 = std::sqrt(a.surface_energy_j_per_m2 * b.surface_energy_j_per_m2);
+  p.contact_distance_m = a.radius_m() + b.radius_m();
+  p.reduced_mass_kg = reduced(a.mass_kg(), b.mass_kg());
+  p.rupture = rupture_of(settings.rupture);
+  p.damping_beta = settings.damping == JkrDamping::tsuji ? tsuji_beta_for_restitution(settings.restitution) : 0.0;
+  return p;
+}
+
+}  // namespace
+
+System::System(const Scene& scene) : scene_(scene) {
+  const std::size_t n = scene.particles.size();
+  const std::size_t m = scene.materials.size();
+  if (n == 0) throw SceneError(scene.source_path, "particles", "the scene has no particles");
+  if (n > kMaxParticles) throw SceneError(scene.source_path, "particles", "too many particles");
+
+  // Particle arrays, in scene order.
+  std::vector<std::size_t> count_of_material(m, 0);
+  particles_.id.resize(n);
+  particles_.material.resize(n);
+  particles_.position.resize(n);
+  particles_.velocity.resize(n);
+  particles_.force.assign(n, Vec3{});
+  particles_.inverse_mass.resize(n);
+  particles_.radius.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const ParticleSpec& p = scene.particles[i];
+    const Material& mat = scene.materials[p.material];
+    particles_.id[i] = static_cast<ParticleId>(i);
+    particles_.material[i] = p.material;
+    particles_.position[i] = p.position_m;
+    particles_.velocity[i] = p.velocity_m_per_s;
+    particles_.inverse_mass[i] = 1.0 / mat.mass_kg();
+    particles_.radius[i] = mat.radius_m();
+    ++count_of_material[p.material];
+    if (mat.cohesive && scene.jkr) cohesive_particles_.push_back(static_cast<std::uint32_t>(i));
+  }
+  if (scene.gravity_m_per_s2) gravity_ = Vec3{0.0, 0.0, -*scene.gravity_m_per_s2};
+
+  // Reference speed for the blow-up check: the fastest of the wall, the initial particles
+  // and a free fall over the initial height range; at least 1 mm/s.
+  const double highest_wall_speed =
+      scene.bottom_wall && scene.vibration
+          ? std::abs(2.0 * std::numbers::pi * scene.vibration->frequency_hz * scene.vibration->amplitude_m)
+          : 0.0;
+  double reference_speed = std::max(1e-3, highest_wall_speed);
+  double z_low = std::numeric_limits<double>::infinity(), z_high = -z_low;
+  for (std::size_t i = 0; i < n; ++i) {
+    reference_speed = std::max(reference_speed, norm(particles_.velocity[i]));
+    z_low = std::min(z_low, particles_.position[i].z);
+    z_high = std::max(z_high, particles_.position[i].z);
+  }
+  if (gravity_) {
+    const double drop = (scene.top_wall ? scene.top_wall->z_m : z_high) - std::min(z_low, 0.0);
+    reference_speed = std::max(reference_speed, std::sqrt(2.0 * *scene.gravity_m_per_s2 * std::max(drop, 0.0)));
+  }
+  speed_limit_m_per_s_ = 100.0 * reference_speed;
+
+  const Material* cohesive = scene.cohesive_material();
+  reference_diameter_m_ = cohesive ? cohesive->diameter_m : scene.materials.front().diameter_m;
+
+  if (!cohesive_particles_.empty()) {
+    std::vector<ParticleId> members;
+    for (std::uint32_t i : cohesive_particles_) members.push_back(particles_.id[i]);
+    bonds_ = std::make_unique<graph::BondNetwork>(std::move(members), n);
+  }
+
+  // Pair classes: one per unordered pair of materials that can meet; JKR between two
+  // cohesive materials when the scene has [contact.jkr], the linear law otherwise.
+  NeighborSearchConfig config;
+  config.x_length_m = scene.x_length_m;
+  config.y_length_m = scene.y_length_m;
+  config.skin_m = scene.skin_m;
+  config.material_count = static_cast<std::uint32_t>(m);
+  config.class_of_materials.assign(m * m, -1);
+  shortest_contact_time_s_ = std::numeric_limits<double>::infinity();
+  stability_limit_s_ = std::numeric_limits<double>::infinity();
+  double jkr_contact_time = std::numeric_limits<double>::infinity();
+  for (std::size_t a = 0; a < m; ++a) {
+    for (std::size_t b = a; b < m; ++b) {
+      const bool can_meet = a == b ? count_of_material[a] >= 2 : count_of_material[a] >= 1 && count_of_material[b] >= 1;
+      if (!can_meet) continue;
+      const Material& ma = scene.materials[a];
+      const Material& mb = scene.materials[b];
+      const int c = static_cast<int>(pair_terms_.size());
+      config.class_of_materials[a * m + b] = c;
+      config.class_of_materials[b * m + a] = c;
+      const std::string name = ma.name + "-" + mb.name;
+      const double contact_distance = ma.radius_m() + mb.radius_m();
+      const double m_star = reduced(ma.mass_kg(), mb.mass_kg());
+      if (ma.cohesive && mb.cohesive && scene.jkr) {
+        HertzJkr law(jkr_params(ma, mb, *scene.jkr));
+        // Bonded pairs interact down to the rupture overlap; the list must hold them.
+        config.class_range_m.push_back(contact_distance - law.rupture_overlap() + law.touch_tolerance());
+        if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap()))
+          throw SceneError(scene.source_path, "neighbor.skin", "must exceed 10 JKR rupture overlaps");
+        // Its time scale at the reference speed enters the default step only for scenes
+        // without linear contacts (the JKR pairs' own stiffness is far below k_n).
+        jkr_contact_time = std::min(jkr_contact_time, law.contact_time(reference_speed));
+        pair_terms_.push_back(std::make_unique<PairTerm<HertzJkr>>("hertz_jkr " + name, law, bonds_.get()));
+      } else {
+        const double k = scene.linear.stiffness_n_per_m;
+        const double gamma_n = linear_damping_for_restitution(scene.linear.restitution, m_star, k);
+        config.class_range_m.push_back(contact_distance);
+        pair_terms_.push_back(std::make_unique<PairTerm<LinearSpringDashpot>>(
+            "linear_spring_dashpot " + name, LinearSpringDashpot({k, gamma_n, contact_distance})));
+        shortest_contact_time_s_ = std::min(shortest_contact_time_s_, linear_contact_time(k, gamma_n, m_star));
+        stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(m_star / k));
+      }
+      class_overlap_limit_m_.push_back(kOverlapLimitFraction * contact_distance);
+    }
+  }
+  pair_lists_.resize(pair_terms_.size());
+
+  if (scene.bottom_wall) {
+    SinusoidalMotion motion;
+    if (scene.vibration) {
+      motion = {scene.vibration->offset_m, scene.vibration->amplitude_m, scene.vibration->frequency_hz,
+                scene.vibration->phase_rad};
+    }
+    const double k_wall = scene.bottom_wall->stiffness_n_per_m;
+    bottom_wall_.emplace(motion, LinearSpringDashpot({k_wall, 0.0, 0.0}));
+    for (std::size_t a = 0; a < m; ++a) {
+      if (count_of_material[a] == 0) continue;
+      const double mass = scene.materials[a].mass_kg();
+      shortest_contact_time_s_ = std::min(shortest_contact_time_s_, linear_contact_time(k_wall, 0.0, mass));
+      stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(mass / k_wall));
+    }
+  }
+  if (scene.top_wall) top_wall_.emplace(scene.top_wall->z_m);
+  if (!std::isfinite(shortest_contact_time_s_)) shortest_contact_time_s_ = jkr_contact_time;
+  if (!std::isfinite(shortest_contact_time_s_)) {  // nothing ever touches: a free-flight scene
+    shortest_contact_time_s_ = scene.end_time_s;
+  }
+  if (!std::isfinite(stability_limit_s_)) stability_limit_s_ = 2.0 / std::numbers::pi * shortest_contact_time_s_;
+
+  if (config.class_range_m.empty()) {  // a single particle, or nothing that interacts
+    config.class_range_m.push_back(2.0 * scene.materials.front().radius_m());
+  }
+  try {
+    neighbors_ = NeighborSearch(std::move(config));
+  } catch (const std::invalid_argument& e) {
+    throw SceneError(scene.source_path, "domain.x_length", e.what());
+  }
+
+
+  rebuild_neighbors();
+  compute_forces();
+}
+
+System::~System() = default;
+
+void System::rebuild_neighbors() {
+  const std::int64_t bad = NeighborSearch::first_non_finite(particles_);
+  if (bad >= 0) {
+    const auto i = static_cast<std::size_t>(bad);
+    const Vec3 x = particles_.position[i], v = particles_.velocity[i];
+    throw NumericalError(fmt::format("non-finite state of particle {} at t = {:.9g} s: position ({}, {}, {}) m, "
+                                     "velocity ({}, {}, {}) m/s",
+                                     particles_.id[i], time_s_, x.x, x.y, x.z, v.x, v.y, v.z),
+                         time_s_);
+  }
+  neighbors_.build(particles_, pair_lists_);
+  for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
+  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
+  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
+}
+
+void System::compute_forces() {
+  std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
+  for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
+    OverlapWatch watch;
+    watch.limit_m = class_overlap_limit_m_[c];
+    pair_terms_[c]->accumulate(particles_, neighbors_.images(), time_s_, watch);
+    if (watch.worst_overlap_m > watch.limit_m)
+      report_overlap(watch.i, watch.j, watch.worst_overlap_m, watch.limit_m / kOverlapLimitFraction);
+  }
+  if (bottom_wall_) {
+    bottom_wall_->accumulate(particles_, time_s_);
+    const std::uint32_t i = bottom_wall_->worst_particle();
+    if (bottom_wall_->worst_overlap() > kOverlapLimitFraction * particles_.radius[i]) {
+      throw NumericalError(fmt::format("overlap of particle {} with the bottom wall reached {:.4g} m ({:.3g} of its "
+                                       "radius; the bound is {}) at t = {:.9g} s",
+                                       particles_.id[i], bottom_wall_->worst_overlap(),
+                                       bottom_wall_->worst_overlap() / particles_.radius[i], kOverlapLimitFraction,
+                                       time_s_),
+                           time_s_);
+    }
+  }
+  ++force_evaluations_;
+}
+
+void System::after_drift() {
+  if (top_wall_) top_wall_->reflect(particles_);
+  if (neighbors_.needs_rebuild(particles_)) rebuild_neighbors();
+}
+
+void System::check_speeds() const {
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    const double speed = norm(particles_.velocity[i]);
+    if (!(speed <= speed_limit_m_per_s_)) {
+      throw NumericalError(fmt::format("energy blow-up: particle {} moves at {:.4g} m/s at t = {:.9g} s, above the "
+                                       "bound {:.4g} m/s (100 times the scene's reference speed)",
+                                       particles_.id[i], speed, time_s_, speed_limit_m_per_s_),
+                           time_s_);
+    }
+  }
+}
+
+void System::report_overlap(std::uint32_t i, std::uint32_t j, double overlap, double contact_distance) const {
+  throw NumericalError(fmt::format("overlap of particles {} and {} reached {:.4g} m ({:.3g} of the contact distance "
+                                   "{:.4g} m; the bound is {}) at t = {:.9g} s",
+                                   particles_.id[i], particles_.id[j], overlap, overlap / contact_distance,
+                                   contact_distance, kOverlapLimitFraction, time_s_),
+                       time_s_);
+}
+
+}  // namespace dem
