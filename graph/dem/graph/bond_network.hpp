@@ -24,7 +24,8 @@ class BondNetwork {
  public:
   // `members`: the particle ids of the cohesive particles, one vertex each. Ids need not be
   // contiguous; `id_limit` is one more than the largest particle id of the whole system, so
-  // that membership is an O(1) lookup.
+  // that membership is an O(1) lookup. Throws std::invalid_argument for a repeated id or an
+  // id >= id_limit.
   BondNetwork(std::vector<ParticleId> members, std::size_t id_limit);
   ~BondNetwork();
   BondNetwork(BondNetwork&&) noexcept;
@@ -34,21 +35,30 @@ class BondNetwork {
   bool is_member(ParticleId id) const;
   std::span<const ParticleId> members() const;
 
+  // Either order of i, j. A non-member or i == j is simply "not bonded". The Bond address
+  // stays valid until that bond ruptures (other formations and ruptures do not move it).
   bool bonded(ParticleId i, ParticleId j) const;
   const Bond* bond(ParticleId i, ParticleId j) const;   // nullptr when not bonded
 
   // Record an event and update the graph and the clusters. Preconditions (checked, throw
   // std::logic_error): both are members; `formed` only for an unbonded pair, `ruptured`
-  // only for a bonded one.
+  // only for a bonded one; i != j. The event is stored with i < j (swapped if needed). A new
+  // bond starts with max_overlap_m = max(0, overlap_m). If a precondition fails nothing changes.
   void record(const BondEvent& event);
-  void note_overlap(ParticleId i, ParticleId j, double overlap_m);  // update max_overlap_m
+  // max_overlap_m = max(max_overlap_m, overlap_m); throws std::logic_error if not bonded.
+  void note_overlap(ParticleId i, ParticleId j, double overlap_m);
 
   std::size_t bond_count() const;
   std::size_t cluster_count() const;              // connected components (singletons count)
   std::size_t largest_cluster_size() const;
-  std::size_t cluster_size_of(ParticleId id) const;
+  std::size_t cluster_size_of(ParticleId id) const;  // throws std::logic_error for a non-member
+  // Cluster-size histogram: element s is the number of clusters of exactly s particles,
+  // for s = 0 .. member_count() (element 0 is always 0). The span stays valid for the life
+  // of the network; its contents follow every record().
+  std::span<const std::size_t> cluster_size_histogram() const;
 
-  // The full event log in the order recorded, and a cursor for incremental writers.
+  // The full event log in the order recorded (the span is invalidated by record()), and a
+  // cursor for incremental writers.
   std::span<const BondEvent> events() const;
   std::size_t event_count() const;
 
