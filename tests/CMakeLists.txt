@@ -10,3 +10,5 @@ function(dem_add_test name)
 endfunction()
 
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
+dem_add_test(test_contact_laws test_main.cpp test_contact_laws.cpp)
+dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)

@@ -1,4 +1,11 @@
-add_executable(dem
-  dem_main.cpp
+# dem_app: the subcommands (run, bench), a library so tests can call them in-process.
+add_library(dem_app
+  run_command.cpp
+  bench_command.cpp
 )
-target_link_libraries(dem PRIVATE dem::integrators dem::lib CLI11::CLI11 fmt::fmt dem_warnings)
+target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt dem_warnings)
+target_compile_definitions(dem_app PRIVATE DEM_VERSION="${PROJECT_VERSION}")
+
+add_executable(dem dem_main.cpp)
+target_link_libraries(dem PRIVATE dem_app CLI11::CLI11 dem_warnings)

@@ -1,0 +1,131 @@
+#include "dem/observables.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <numeric>
+
+namespace dem {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Union-find with path halving, for the small cluster searches at sample times.
+struct DisjointSets {
+  std::vector<std::size_t> parent, size;
+  explicit DisjointSets(std::size_t n) : parent(n), size(n, 1) { std::iota(parent.begin(), parent.end(), 0); }
+  std::size_t find(std::size_t a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  }
+  void unite(std::size_t a, std::size_t b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return;
+    if (size[a] < size[b]) std::swap(a, b);
+    parent[b] = a;
+    size[a] += size[b];
+  }
+};
+
+double minimum_image(double d, double length) { return d - length * std::round(d / length); }
+
+}  // namespace
+
+std::vector<SeriesColumn> sample_columns() {
+  return {
+      {"t", "s", "simulated time"},
+      {"t_star", "1", "t / T, T = 1 / vibration frequency"},
+      {"com_z_over_d", "1", "mean z of all particles / d"},
+      {"wall_z", "m", "bottom wall position"},
+      {"cluster_fraction_bonds", "1", "largest cluster of agglomerate particles connected by JKR bonds / N0"},
+      {"cluster_fraction_contacts", "1", "largest cluster of agglomerate particles by geometric contact r <= d / N0"},
+      {"ke_agglomerate_over_surface", "1", "mean kinetic energy of agglomerate particles / (4 pi d^2 gamma)"},
+      {"bond_count", "1", "number of JKR bonds"},
+      {"kinetic_energy", "J", "kinetic energy of all particles"},
+      {"contacts", "1", "particle pairs in contact (overlap > 0 or bonded) plus particle-wall contacts"},
+  };
+}
+
+std::vector<double> sample_values(const Sample& s) {
+  return {s.t_s,
+          s.t_star,
+          s.com_z_over_d,
+          s.wall_z_m,
+          s.cluster_fraction_bonds,
+          s.cluster_fraction_contacts,
+          s.ke_agglomerate_over_surface,
+          s.bond_count,
+          s.kinetic_energy_j,
+          s.contacts};
+}
+
+double energy_ratio(const Scene& scene) {
+  const Material* cohesive = scene.cohesive_material();
+  if (!scene.vibration || !cohesive) return kNaN;
+  const double wall_speed = 2.0 * std::numbers::pi * scene.vibration->amplitude_m * scene.vibration->frequency_hz;
+  const double d = cohesive->diameter_m;
+  return wall_speed * wall_speed / (std::numbers::pi * d * d * cohesive->surface_energy_j_per_m2 / cohesive->mass_kg());
+}
+
+std::size_t largest_contact_cluster(const System& system) {
+  const auto& members = system.cohesive_particles();
+  const ParticleArrays& p = system.particles();
+  const double lx = system.scene().x_length_m, ly = system.scene().y_length_m;
+  DisjointSets sets(members.size());
+  for (std::size_t a = 0; a < members.size(); ++a) {
+    for (std::size_t b = a + 1; b < members.size(); ++b) {
+      const std::uint32_t i = members[a], j = members[b];
+      const Vec3 d = p.position[i] - p.position[j];
+      const Vec3 image{minimum_image(d.x, lx), minimum_image(d.y, ly), d.z};
+      const double reach = (p.radius[i] + p.radius[j]) * (1.0 + 1e-12);
+      if (norm_squared(image) <= reach * reach) sets.unite(a, b);
+    }
+  }
+  std::size_t largest = 0;
+  for (std::size_t a = 0; a < members.size(); ++a) largest = std::max(largest, sets.size[sets.find(a)]);
+  return largest;
+}
+
+Sample measure(const System& system) {
+  const Scene& scene = system.scene();
+  const ParticleArrays& p = system.particles();
+  Sample s;
+  s.t_s = system.time();
+  s.t_star = scene.vibration ? system.time() * scene.vibration->frequency_hz : kNaN;
+  double z_sum = 0.0, ke = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    z_sum += p.position[i].z;
+    ke += 0.5 * norm_squared(p.velocity[i]) / p.inverse_mass[i];
+  }
+  s.com_z_over_d = z_sum / static_cast<double>(p.size()) / system.reference_diameter();
+  s.kinetic_energy_j = ke;
+  s.wall_z_m = system.bottom_wall() ? system.bottom_wall()->motion().position(system.time()) : kNaN;
+
+  std::size_t contacts = 0;
+  for (const auto& term : system.pair_terms()) contacts += term->count_contacts(p, system.images());
+  if (system.bottom_wall()) contacts += system.bottom_wall()->count_contacts(p, system.time());
+  s.contacts = static_cast<double>(contacts);
+
+  const auto* bonds = system.bonds();
+  const Material* cohesive = scene.cohesive_material();
+  if (bonds && cohesive && bonds->member_count() > 0) {
+    const double n0 = static_cast<double>(bonds->member_count());
+    s.cluster_fraction_bonds = static_cast<double>(bonds->largest_cluster_size()) / n0;
+    s.cluster_fraction_contacts = static_cast<double>(largest_contact_cluster(system)) / n0;
+    s.bond_count = static_cast<double>(bonds->bond_count());
+    double ke_agglomerate = 0.0;
+    for (const std::uint32_t i : system.cohesive_particles())
+      ke_agglomerate += 0.5 * norm_squared(p.velocity[i]) / p.inverse_mass[i];
+    const double d = cohesive->diameter_m;
+    const double surface_energy = 4.0 * std::numbers::pi * d * d * cohesive->surface_energy_j_per_m2;
+    s.ke_agglomerate_over_surface = ke_agglomerate / n0 / surface_energy;
+  } else {
+    s.cluster_fraction_bonds = s.cluster_fraction_contacts = s.ke_agglomerate_over_surface = kNaN;
+  }
+  return s;
+}
+
+}  // namespace dem

@@ -1,0 +1,26 @@
+#pragma once
+// The subcommands of the `dem` program. Each returns the process exit status:
+// 0 success, 1 runtime failure, 2 bad input.
+#include <string>
+#include <vector>
+
+namespace dem {
+
+struct RunRequest {
+  std::string scene_path;
+  std::vector<std::string> overrides;  // --set key=value
+  std::string output_path;             // empty: <scene name>.h5 in the current directory
+  bool progress = true;                // a progress line when stderr is a terminal
+};
+int run_command(const RunRequest& request);
+
+struct BenchRequest {
+  std::string scene_path;              // the paper's scene
+  std::vector<std::string> overrides;
+  double dt_s = 3.17e-8;
+  double particle_steps = 4e7;         // work per case
+  bool large_bed = true;               // also the 64 x 64 x 64 bed
+};
+int bench_command(const BenchRequest& request);
+
+}  // namespace dem

@@ -1,0 +1,43 @@
+// The `dem` program: dem run | dem bench. See docs/ and `dem --help`.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"dem: discrete element simulation of a cohesive agglomerate in a vibrated granular bed"};
+  app.require_subcommand(1);
+
+  dem::RunRequest run;
+  bool quiet = false;
+  CLI::App* run_cmd = app.add_subcommand("run", "Run a scene and write an HDF5 file (layout: docs/output.md)");
+  run_cmd->add_option("scene", run.scene_path, "Scene file (TOML; keys: docs/scene.md)")->required();
+  run_cmd->add_option("--set", run.overrides, "Override a scene key: --set dotted.key=value (repeatable)")
+      ->type_name("KEY=VALUE");
+  run_cmd->add_option("--out", run.output_path, "Output file (default: <scene name>.h5 in the current directory)");
+  run_cmd->add_flag("--quiet", quiet, "No progress line");
+
+  dem::BenchRequest bench;
+  bool small_only = false;
+  CLI::App* bench_cmd = app.add_subcommand("bench", "Speed of the fixed-step engine on the paper's scene");
+  bench_cmd->add_option("scene", bench.scene_path, "Scene file")->capture_default_str();
+  bench.scene_path = "data/scenes/paper.toml";
+  bench_cmd->add_option("--set", bench.overrides, "Override a scene key (repeatable)")->type_name("KEY=VALUE");
+  bench_cmd->add_option("--dt", bench.dt_s, "Time step (s)")->capture_default_str();
+  bench_cmd->add_option("--particle-steps", bench.particle_steps, "Work per case")->capture_default_str();
+  bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // Bad command lines are bad input: exit status 2 (help is success).
+    const int status = app.exit(e);
+    return status == 0 ? 0 : 2;
+  }
+  if (*run_cmd) {
+    run.progress = !quiet;
+    return dem::run_command(run);
+  }
+  bench.large_bed = !small_only;
+  return dem::bench_command(bench);
+}
