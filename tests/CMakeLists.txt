@@ -12,3 +12,16 @@ endfunction()
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
 dem_add_test(test_contact_laws test_main.cpp test_contact_laws.cpp)
 dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
+dem_add_test(test_cli test_main.cpp test_cli.cpp)
+
+# The paper's scene for 0.05 periods (issue 2, point 2), then checks on the file with h5py
+# and h5dump.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+set(DEM_PAPER_SHORT ${CMAKE_CURRENT_BINARY_DIR}/paper_short.h5)
+add_test(NAME paper_scene_short_run
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --out ${DEM_PAPER_SHORT})
+set_tests_properties(paper_scene_short_run PROPERTIES FIXTURES_SETUP paper_short)
+add_test(NAME paper_scene_short_run_h5py
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
+add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
+set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)

@@ -1,0 +1,30 @@
+# Shared by tools/demo.sh and tools/test.sh (sourced, not run): install what is missing
+# with apt-get, then configure and build with CMake.
+
+DEM_PACKAGES=(
+  build-essential cmake pkg-config
+  libboost-graph-dev libeigen3-dev libsundials-dev libhdf5-dev hdf5-tools
+  doctest-dev libtoml11-dev libcli11-dev libfmt-dev
+  python3 python3-numpy python3-h5py python3-matplotlib
+)
+
+dem_install_dependencies() {
+  local missing=()
+  for p in "${DEM_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  echo "dem: installing ${missing[*]}"
+  local sudo=()
+  [ "$(id -u)" -eq 0 ] || sudo=(sudo)
+  "${sudo[@]}" apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+# dem_build BUILD_DIR BUILD_TYPE [extra cmake args...]
+dem_build() {
+  local dir=$1 type=$2
+  shift 2
+  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE="$type" "$@" >/dev/null
+  cmake --build "$dir" --parallel "$(nproc)"
+}
