@@ -43,17 +43,25 @@ class RunWriter {
   RunWriter(const RunWriter&) = delete;
   RunWriter& operator=(const RunWriter&) = delete;
 
-  // One sample: values in the order of the columns given at construction.
+  // One sample: values in the order of the columns given at construction (otherwise
+  // std::invalid_argument). Writes the sample and any buffered events and flushes the
+  // file, so every sample is durable when this returns.
   void append_sample(std::span<const double> values);
+  // Buffered; written with the next append_sample, flush, snapshot, finish or destructor.
   void append_events(std::span<const graph::BondEvent> events);
   // /snapshots/NNNNNN/{position,velocity,type} (N x 3, N x 3, N), attribute t (s); ids order.
+  // N must equal RunMetadata::n_particles (otherwise std::invalid_argument). Flushes.
   void write_snapshot(double t_s, std::span<const Vec3> position_m,
                       std::span<const Vec3> velocity_m_per_s, std::span<const std::int32_t> type);
-  void set_attribute(const std::string& name, double value);  // extra root attribute
+  // Extra root attribute (double); replaces one of the same name. The layout's own root
+  // attributes (scene, version, n_particles, ..., complete) are refused. Flushes.
+  void set_attribute(const std::string& name, double value);
   void flush();
   // Writes root attribute complete = 1 and closes. A file without complete = 1 is incomplete.
+  // Every other call except the counts throws std::logic_error after finish().
   void finish();
 
+  // Samples and events appended so far (written or buffered).
   std::size_t sample_count() const;
   std::size_t event_count() const;
 
