@@ -12,16 +12,25 @@ endfunction()
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
 dem_add_test(test_contact_laws test_main.cpp test_contact_laws.cpp)
 dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
+dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 dem_add_test(test_cli test_main.cpp test_cli.cpp)
 
 # The paper's scene for 0.05 periods (issue 2, point 2), then checks on the file with h5py
 # and h5dump.
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
+# The Debian interpreter carries python3-h5py; prefer it to other python3s on PATH.
+find_program(DEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT DEM_PYTHON)
+  find_program(DEM_PYTHON python3 REQUIRED)
+endif()
+execute_process(COMMAND ${DEM_PYTHON} -c "import h5py" RESULT_VARIABLE DEM_PYTHON_H5PY OUTPUT_QUIET ERROR_QUIET)
+if(NOT DEM_PYTHON_H5PY EQUAL 0)
+  message(FATAL_ERROR "${DEM_PYTHON} cannot import h5py (Debian package python3-h5py)")
+endif()
 set(DEM_PAPER_SHORT ${CMAKE_CURRENT_BINARY_DIR}/paper_short.h5)
 add_test(NAME paper_scene_short_run
          COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --out ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run PROPERTIES FIXTURES_SETUP paper_short)
 add_test(NAME paper_scene_short_run_h5py
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
 add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)

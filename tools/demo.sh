@@ -9,4 +9,4 @@ dem_install_dependencies
 dem_build build Release
 periods=${DEM_DEMO_PERIODS:-0.05}
 ./build/tools/dem run data/scenes/paper.toml --set run.periods="$periods" --out paper_demo.h5 "$@"
-python3 tools/summarize_run.py paper_demo.h5
+"${DEM_PYTHON}" tools/summarize_run.py paper_demo.h5

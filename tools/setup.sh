@@ -28,3 +28,6 @@ dem_build() {
   cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE="$type" "$@" >/dev/null
   cmake --build "$dir" --parallel "$(nproc)"
 }
+
+# The Debian interpreter carries python3-h5py; prefer it to other python3s on PATH.
+if [ -x /usr/bin/python3 ]; then DEM_PYTHON=/usr/bin/python3; else DEM_PYTHON=python3; fi
