@@ -19,15 +19,22 @@ endif()
 
 option(DEM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DEM_WERROR "Treat compiler warnings as errors" OFF)
+# dem is built from source where it runs, so tuning for the build machine's CPU (FMA, AVX)
+# is safe and worth about 1.6x in the pair loop (docs/performance.md).
+option(DEM_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
 
-add_library(dem_warnings INTERFACE)
-target_compile_options(dem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion-null)
+# Compile options every dem target shares: warnings, CPU tuning, sanitizers.
+add_library(dem_compile_options INTERFACE)
+target_compile_options(dem_compile_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion-null)
 if(DEM_WERROR)
-  target_compile_options(dem_warnings INTERFACE -Werror)
+  target_compile_options(dem_compile_options INTERFACE -Werror)
+endif()
+if(DEM_NATIVE)
+  target_compile_options(dem_compile_options INTERFACE -march=native)
 endif()
 if(DEM_SANITIZE)
-  target_compile_options(dem_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  target_link_options(dem_warnings INTERFACE -fsanitize=address,undefined)
+  target_compile_options(dem_compile_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(dem_compile_options INTERFACE -fsanitize=address,undefined)
 endif()
 
 find_package(Boost 1.74 REQUIRED COMPONENTS graph)

@@ -4,4 +4,4 @@ add_library(dem_integrators
 )
 add_library(dem::integrators ALIAS dem_integrators)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dem_integrators PUBLIC dem::lib PRIVATE dem_warnings fmt::fmt)
+target_link_libraries(dem_integrators PUBLIC dem::lib PRIVATE dem_compile_options fmt::fmt)

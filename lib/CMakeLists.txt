@@ -10,4 +10,4 @@ add_library(dem::lib ALIAS dem_lib)
 target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_lib
   PUBLIC dem::graph Eigen3::Eigen fmt::fmt
-  PRIVATE dem_warnings toml11::toml11 HDF5::HDF5)
+  PRIVATE dem_compile_options toml11::toml11 HDF5::HDF5)

@@ -2,7 +2,7 @@
 # path in the DEM_EXE environment variable and the source tree in DEM_SOURCE_DIR.
 function(dem_add_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE dem::integrators dem::lib dem::graph doctest::doctest dem_warnings)
+  target_link_libraries(${name} PRIVATE dem::integrators dem::lib dem::graph doctest::doctest dem_compile_options)
   target_compile_definitions(${name} PRIVATE DEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES

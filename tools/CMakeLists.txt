@@ -4,8 +4,8 @@ add_library(dem_app
   bench_command.cpp
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt dem_warnings)
+target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt dem_compile_options)
 target_compile_definitions(dem_app PRIVATE DEM_VERSION="${PROJECT_VERSION}")
 
 add_executable(dem dem_main.cpp)
-target_link_libraries(dem PRIVATE dem_app CLI11::CLI11 dem_warnings)
+target_link_libraries(dem PRIVATE dem_app CLI11::CLI11 dem_compile_options)
