@@ -13,12 +13,17 @@ namespace dem {
 class SceneError : public std::runtime_error {
  public:
   SceneError(std::string file, std::string key, std::string reason);
+  // The same with the line in `file` the error points at (0: no line); what() then reads
+  // "file:line: key: reason".
+  SceneError(std::string file, std::string key, std::string reason, unsigned line);
   const std::string& file() const { return file_; }
   const std::string& key() const { return key_; }      // dotted key, empty if none applies
   const std::string& reason() const { return reason_; }
+  unsigned line() const { return line_; }              // 1-based, 0 if not known
 
  private:
   std::string file_, key_, reason_;
+  unsigned line_ = 0;
 };
 
 // `overrides` are "dotted.key=value" strings (the --set arguments); the value is read as a
