@@ -1,0 +1,1263 @@
+// Scene file (TOML) -> validated dem::Scene. See docs/scene.md for the schema.
+//
+// Steps: parse the text (toml11, tables kept in file order), apply the --set overrides to
+// the document tree, check every key against the schema (unknown keys, tables that are
+// not tables), then read and check every value into a Scene while writing each default
+// into the tree, and finally serialize the tree (in schema order) as the resolved scene.
+#include "dem/scene/scene_loader.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <iterator>
+#include <limits>
+#include <list>
+#include <map>
+#include <numbers>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <toml.hpp>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+namespace dem {
+namespace {
+
+// ----------------------------------------------------------------------------------------
+// An insertion-ordered map for toml11's Table template parameter, so that tables (and so
+// the material indices) keep the order of appearance in the file. Linear search: scene
+// tables have a handful of keys. A list, so that references to values stay valid while
+// defaults are added (as with std::unordered_map, which toml11 uses by default).
+template <class K, class V>
+class OrderedMap {
+ public:
+  using key_type = K;
+  using mapped_type = V;
+  using value_type = std::pair<K, V>;
+  using container_type = std::list<value_type>;
+  using iterator = typename container_type::iterator;
+  using const_iterator = typename container_type::const_iterator;
+  using size_type = std::size_t;
+
+  OrderedMap() = default;
+  template <class It>
+  OrderedMap(It first, It last) {
+    for (; first != last; ++first) insert(*first);
+  }
+  OrderedMap(std::initializer_list<value_type> list) {
+    for (const auto& e : list) insert(e);
+  }
+
+  iterator begin() noexcept { return data_.begin(); }
+  iterator end() noexcept { return data_.end(); }
+  const_iterator begin() const noexcept { return data_.begin(); }
+  const_iterator end() const noexcept { return data_.end(); }
+  const_iterator cbegin() const noexcept { return data_.begin(); }
+  const_iterator cend() const noexcept { return data_.end(); }
+  size_type size() const noexcept { return data_.size(); }
+  bool empty() const noexcept { return data_.empty(); }
+  void clear() noexcept { data_.clear(); }
+
+  iterator find(const K& k) {
+    return std::find_if(data_.begin(), data_.end(), [&](const value_type& e) { return e.first == k; });
+  }
+  const_iterator find(const K& k) const {
+    return std::find_if(data_.begin(), data_.end(), [&](const value_type& e) { return e.first == k; });
+  }
+  size_type count(const K& k) const { return find(k) == end() ? 0 : 1; }
+  bool contains(const K& k) const { return find(k) != end(); }
+
+  V& at(const K& k) {
+    auto it = find(k);
+    if (it == end()) throw std::out_of_range("OrderedMap::at: no such key");
+    return it->second;
+  }
+  const V& at(const K& k) const {
+    auto it = find(k);
+    if (it == end()) throw std::out_of_range("OrderedMap::at: no such key");
+    return it->second;
+  }
+  V& operator[](const K& k) {
+    auto it = find(k);
+    if (it != end()) return it->second;
+    data_.emplace_back(k, V{});
+    return data_.back().second;
+  }
+
+  template <class KK, class... Args>
+  std::pair<iterator, bool> emplace(KK&& k, Args&&... args) {
+    auto it = find(k);
+    if (it != end()) return {it, false};
+    data_.emplace_back(std::piecewise_construct, std::forward_as_tuple(std::forward<KK>(k)),
+                       std::forward_as_tuple(std::forward<Args>(args)...));
+    return {std::prev(data_.end()), true};
+  }
+  template <class P>
+  std::pair<iterator, bool> insert(const P& p) {
+    return emplace(p.first, p.second);
+  }
+
+  size_type erase(const K& k) {
+    auto it = find(k);
+    if (it == end()) return 0;
+    data_.erase(it);
+    return 1;
+  }
+
+  friend bool operator==(const OrderedMap& a, const OrderedMap& b) {
+    if (a.size() != b.size()) return false;
+    for (const auto& e : a) {
+      auto it = b.find(e.first);
+      if (it == b.end() || !(it->second == e.second)) return false;
+    }
+    return true;
+  }
+  friend bool operator!=(const OrderedMap& a, const OrderedMap& b) { return !(a == b); }
+
+ private:
+  container_type data_;
+};
+
+using Value = toml::basic_value<toml::discard_comments, OrderedMap, std::vector>;
+using Table = Value::table_type;
+using Array = Value::array_type;
+
+Value parse_toml(std::istream& in, const std::string& name) {
+  return toml::parse<toml::discard_comments, OrderedMap, std::vector>(in, name);
+}
+
+// The source name given to --set snippets, so that errors can tell where a value came from.
+constexpr const char* kSetSource = "--set";
+
+// ----------------------------------------------------------------------------------------
+// Small helpers.
+
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0u : 1u)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// The candidate closest to `word` within edit distance 2, if any.
+std::optional<std::string> closest(std::string_view word, const std::vector<std::string>& candidates) {
+  std::optional<std::string> best;
+  std::size_t best_distance = 3;
+  for (const auto& c : candidates) {
+    const std::size_t dist = edit_distance(word, c);
+    if (dist < best_distance) {
+      best_distance = dist;
+      best = c;
+    }
+  }
+  return best;
+}
+
+std::string join_key(std::string_view path, std::string_view key) {
+  if (path.empty()) return std::string(key);
+  return fmt::format("{}.{}", path, key);
+}
+
+// A number in an error message: shortest text that reads back to the same double.
+std::string num(double x) { return fmt::format("{}", x); }
+
+// A float as TOML text: shortest round-trip form, always with a '.' or exponent.
+std::string toml_float(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  std::string t = fmt::format("{}", x);
+  if (t.find_first_of(".e") == std::string::npos) t += ".0";
+  return t;
+}
+
+std::string quoted_string(std::string_view s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    switch (ch) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\b':
+        out += "\\b";
+        break;
+      case '\f':
+        out += "\\f";
+        break;
+      default:
+        if (c < 0x20 || c == 0x7f) {
+          out += fmt::format("\\u{:04X}", static_cast<unsigned>(c));
+        } else {
+          out += ch;
+        }
+    }
+  }
+  out += '"';
+  return out;
+}
+
+std::string describe(const Value& v) {
+  switch (v.type()) {
+    case toml::value_t::boolean:
+      return fmt::format("a boolean ({})", v.as_boolean());
+    case toml::value_t::integer:
+      return fmt::format("an integer ({})", v.as_integer());
+    case toml::value_t::floating:
+      return fmt::format("a float ({})", toml_float(v.as_floating()));
+    case toml::value_t::string: {
+      std::string s = v.as_string().str;
+      if (s.size() > 40) s = s.substr(0, 37) + "...";
+      return fmt::format("a string ({})", quoted_string(s));
+    }
+    case toml::value_t::array:
+      return fmt::format("an array of {} elements", v.as_array().size());
+    case toml::value_t::table:
+      return "a table";
+    case toml::value_t::offset_datetime:
+    case toml::value_t::local_datetime:
+    case toml::value_t::local_date:
+    case toml::value_t::local_time:
+      return "a date/time";
+    case toml::value_t::empty:
+      break;
+  }
+  return "nothing";
+}
+
+// ----------------------------------------------------------------------------------------
+// The schema: every key a scene may have. Leaves are values (checked when read); tables,
+// named tables ([materials.NAME]) and arrays of tables ([[particles.list]]) are checked
+// structurally before anything is read, so an unknown key is always reported first.
+struct Schema {
+  enum class Kind { leaf, table, named_tables, array_of_tables };
+  Kind kind = Kind::leaf;
+  // For table: the keys. For named_tables and array_of_tables: the keys of each entry.
+  std::vector<std::pair<std::string, Schema>> children;
+
+  const Schema* child(std::string_view name) const {
+    for (const auto& [k, s] : children) {
+      if (k == name) return &s;
+    }
+    return nullptr;
+  }
+  std::vector<std::string> names() const {
+    std::vector<std::string> out;
+    for (const auto& kv : children) out.push_back(kv.first);
+    return out;
+  }
+};
+
+using Entries = std::vector<std::pair<std::string, Schema>>;
+Schema leaf() { return {}; }
+Schema table(Entries children) { return {Schema::Kind::table, std::move(children)}; }
+Schema named_tables(Entries children) { return {Schema::Kind::named_tables, std::move(children)}; }
+Schema array_of_tables(Entries children) { return {Schema::Kind::array_of_tables, std::move(children)}; }
+
+const Schema& scene_schema() {
+  static const Schema schema = table({
+      {"description", leaf()},
+      {"domain", table({{"x_length", leaf()}, {"y_length", leaf()}})},
+      {"gravity", table({{"acceleration", leaf()}})},
+      {"materials", named_tables({{"diameter", leaf()},
+                                  {"density", leaf()},
+                                  {"youngs_modulus", leaf()},
+                                  {"poisson_ratio", leaf()},
+                                  {"cohesive", leaf()},
+                                  {"surface_energy", leaf()}})},
+      {"contact", table({{"linear", table({{"stiffness", leaf()}, {"restitution", leaf()}})},
+                         {"jkr", table({{"rupture", leaf()},
+                                        {"damping", leaf()},
+                                        {"restitution", leaf()},
+                                        {"modulus_mixing", leaf()}})}})},
+      {"walls", table({{"bottom", table({{"stiffness", leaf()}})}, {"top", table({{"z", leaf()}})}})},
+      {"vibration", table({{"frequency", leaf()},
+                           {"phi", leaf()},
+                           {"amplitude", leaf()},
+                           {"phase", leaf()},
+                           {"offset", leaf()}})},
+      {"particles",
+       table(
+           {{"lattice",
+             table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()}})},
+            {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
+            {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()}})}})},
+      {"integrator", table({{"kind", leaf()}, {"dt", leaf()}})},
+      {"neighbor", table({{"skin", leaf()}})},
+      {"run", table({{"periods", leaf()}, {"time", leaf()}})},
+      {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}})},
+  });
+  return schema;
+}
+
+// ----------------------------------------------------------------------------------------
+// Error reporting: which file (the scene file, or "<file> (--set)"), which line.
+class Reporter {
+ public:
+  explicit Reporter(std::string display) : display_(std::move(display)) {}
+
+  const std::string& display() const { return display_; }
+  std::string set_file() const { return display_ + " (" + kSetSource + ")"; }
+  void mark_set(const std::string& key) { set_keys_.insert(key); }
+
+  // `at` is the value the error is about (or the table a missing key belongs in).
+  [[noreturn]] void fail(const std::string& key, const Value* at, const std::string& reason) const {
+    std::string file = display_;
+    unsigned line = 0;
+    if (at != nullptr) {
+      const toml::source_location loc = at->location();
+      if (loc.file_name() == kSetSource) {
+        file = set_file();
+      } else if (set_keys_.count(key) != 0) {
+        file = set_file();
+      } else if (loc.file_name() == display_) {
+        line = static_cast<unsigned>(loc.line());
+      }
+    } else if (set_keys_.count(key) != 0) {
+      file = set_file();
+    }
+    throw SceneError(file, key, reason, line);
+  }
+
+ private:
+  std::string display_;
+  std::set<std::string> set_keys_;  // keys written or created by --set
+};
+
+// ----------------------------------------------------------------------------------------
+// --set overrides.
+
+std::string trim(std::string_view s) {
+  const auto first = s.find_first_not_of(" \t");
+  if (first == std::string_view::npos) return {};
+  const auto last = s.find_last_not_of(" \t");
+  return std::string(s.substr(first, last - first + 1));
+}
+
+bool is_bare_key(std::string_view s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
+}
+
+bool is_bare_word(std::string_view s) {
+  return is_bare_key(s) && ((s[0] >= 'A' && s[0] <= 'Z') || (s[0] >= 'a' && s[0] <= 'z'));
+}
+
+// Checks `parts` against the schema; refuses unknown keys and the entries of [[particles.list]].
+void check_override_key(const std::vector<std::string>& parts, const std::string& key, const Reporter& rep) {
+  const Schema* node = &scene_schema();
+  std::string path;
+  bool expect_name = false;  // inside [materials]: the next part is a material name
+  for (const std::string& part : parts) {
+    if (expect_name) {
+      path = join_key(path, part);
+      expect_name = false;
+      continue;  // node stays the named_tables node, whose children are the entry keys
+    }
+    if (node->kind == Schema::Kind::leaf) {
+      throw SceneError(rep.set_file(), key, fmt::format("unknown key (`{}` is a value, not a table)", path));
+    }
+    if (node->kind == Schema::Kind::array_of_tables) {
+      throw SceneError(rep.set_file(), key,
+                       fmt::format("entries of [[{}]] cannot be set with --set; edit the scene file", path));
+    }
+    const Schema* child = node->child(part);
+    if (child == nullptr) {
+      std::string reason = "unknown key";
+      if (auto guess = closest(part, node->names())) {
+        reason += fmt::format("; did you mean `{}`?", join_key(path, *guess));
+      }
+      throw SceneError(rep.set_file(), key, reason);
+    }
+    path = join_key(path, part);
+    node = child;
+    if (node->kind == Schema::Kind::named_tables) expect_name = true;
+  }
+  if (node->kind == Schema::Kind::array_of_tables) {
+    throw SceneError(rep.set_file(), key,
+                     fmt::format("entries of [[{}]] cannot be set with --set; edit the scene file", path));
+  }
+}
+
+void apply_override(Value& root, const std::string& text, Reporter& rep) {
+  const auto eq = text.find('=');
+  if (eq == std::string::npos) {
+    throw SceneError(rep.set_file(), "",
+                     fmt::format("malformed override `{}`: expected dotted.key=value", text));
+  }
+  const std::string key = trim(std::string_view(text).substr(0, eq));
+  const std::string value_text = trim(std::string_view(text).substr(eq + 1));
+  std::vector<std::string> parts;
+  {
+    std::size_t start = 0;
+    while (true) {
+      const auto dot = key.find('.', start);
+      parts.push_back(key.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
+      if (dot == std::string::npos) break;
+      start = dot + 1;
+    }
+  }
+  for (const auto& p : parts) {
+    if (!is_bare_key(p)) {
+      throw SceneError(rep.set_file(), key,
+                       fmt::format("malformed override `{}`: the key must be dotted bare keys "
+                                   "(letters, digits, `_`, `-`)",
+                                   text));
+    }
+  }
+  check_override_key(parts, key, rep);
+
+  // The value: a TOML value, or else a bare word taken as a string.
+  Value value;
+  try {
+    std::istringstream in("v = " + value_text + "\n");
+    Value doc = parse_toml(in, kSetSource);
+    if (!doc.is_table() || doc.as_table().size() != 1 || !doc.contains("v")) {
+      throw SceneError(rep.set_file(), key, fmt::format("malformed value `{}`", value_text));
+    }
+    value = doc.as_table().at("v");
+  } catch (const toml::exception&) {
+    if (!is_bare_word(value_text)) {
+      throw SceneError(
+          rep.set_file(), key,
+          fmt::format("cannot read `{}` as a TOML value (quote a string: {}=\"text\")", value_text, key));
+    }
+    value = Value(value_text);
+  }
+
+  // Into the tree, creating the tables on the way.
+  Value* cur = &root;
+  std::string path;
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    path = join_key(path, parts[i]);
+    Table& t = cur->as_table();
+    if (!t.contains(parts[i])) {
+      t[parts[i]] = Value(Table{});
+      rep.mark_set(path);
+    }
+    Value& next = t[parts[i]];
+    if (!next.is_table()) rep.fail(path, &next, fmt::format("expected a table, got {}", describe(next)));
+    cur = &next;
+  }
+  cur->as_table()[parts.back()] = value;
+  rep.mark_set(key);
+}
+
+// ----------------------------------------------------------------------------------------
+// Structure pass: unknown keys and tables that are not tables.
+
+void check_structure(const Value& v, const Schema& schema, const std::string& path, const Reporter& rep);
+
+void check_table_keys(const Value& v, const Schema& schema, const std::string& path, const Reporter& rep) {
+  for (const auto& [k, child] : v.as_table()) {
+    const std::string key = join_key(path, k);
+    const Schema* s = schema.child(k);
+    if (s == nullptr) {
+      std::string reason = "unknown key";
+      if (auto guess = closest(k, schema.names())) {
+        reason += fmt::format("; did you mean `{}`?", join_key(path, *guess));
+      }
+      rep.fail(key, &child, reason);
+    }
+    check_structure(child, *s, key, rep);
+  }
+}
+
+void check_structure(const Value& v, const Schema& schema, const std::string& path, const Reporter& rep) {
+  switch (schema.kind) {
+    case Schema::Kind::leaf:
+      return;  // checked when read
+    case Schema::Kind::table:
+      if (!v.is_table()) rep.fail(path, &v, fmt::format("expected a table, got {}", describe(v)));
+      check_table_keys(v, schema, path, rep);
+      return;
+    case Schema::Kind::named_tables:
+      if (!v.is_table()) rep.fail(path, &v, fmt::format("expected a table, got {}", describe(v)));
+      for (const auto& [name, entry] : v.as_table()) {
+        const std::string key = join_key(path, name);
+        if (!entry.is_table())
+          rep.fail(key, &entry, fmt::format("expected a table, got {}", describe(entry)));
+        check_table_keys(entry, schema, key, rep);
+      }
+      return;
+    case Schema::Kind::array_of_tables: {
+      if (!v.is_array()) {
+        rep.fail(path, &v, fmt::format("expected an array of tables ([[{}]]), got {}", path, describe(v)));
+      }
+      const Array& a = v.as_array();
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        const std::string key = fmt::format("{}[{}]", path, i);
+        if (!a[i].is_table()) rep.fail(key, &a[i], fmt::format("expected a table, got {}", describe(a[i])));
+        check_table_keys(a[i], schema, key, rep);
+      }
+      return;
+    }
+  }
+}
+
+// ----------------------------------------------------------------------------------------
+// Reading values. A Node is a table of the document with its dotted path; the readers
+// check type, finiteness and range, and write defaults back into the table.
+
+struct Node {
+  Reporter* rep;
+  Value* v;  // a table
+  std::string path;
+
+  std::string key(std::string_view k) const { return join_key(path, k); }
+  Value* find(std::string_view k) const {
+    Table& t = v->as_table();
+    auto it = t.find(std::string(k));
+    return it == t.end() ? nullptr : &it->second;
+  }
+  bool has(std::string_view k) const { return find(k) != nullptr; }
+  const Value* self_location() const { return path.empty() ? nullptr : v; }
+
+  // An error about key k: at its value if present, else at this table.
+  [[noreturn]] void fail(std::string_view k, const std::string& reason) const {
+    const Value* at = find(k);
+    rep->fail(key(k), at != nullptr ? at : self_location(), reason);
+  }
+  [[noreturn]] void fail_self(const std::string& reason) const { rep->fail(path, self_location(), reason); }
+
+  void put_default(std::string_view k, Value value) const {
+    if (!has(k)) v->as_table()[std::string(k)] = std::move(value);
+  }
+
+  std::optional<Node> table(std::string_view k) const {
+    Value* x = find(k);
+    if (x == nullptr) return std::nullopt;
+    return Node{rep, x, key(k)};  // the structure pass made sure it is a table
+  }
+  Node required_table(std::string_view k) const {
+    auto t = table(k);
+    if (!t) rep->fail(key(k), self_location(), fmt::format("missing required table [{}]", key(k)));
+    return *t;
+  }
+  Node ensure_table(std::string_view k) const {
+    if (!has(k)) v->as_table()[std::string(k)] = Value(Table{});
+    return *table(k);
+  }
+};
+
+std::string number_phrase(std::string_view unit) {
+  return unit.empty() ? std::string("a number") : fmt::format("a number ({})", unit);
+}
+
+double number_value(const Node& n, std::string_view k, const Value& x, std::string_view unit) {
+  double d = 0.0;
+  if (x.is_floating()) {
+    d = x.as_floating();
+  } else if (x.is_integer()) {
+    d = static_cast<double>(x.as_integer());
+  } else {
+    n.fail(k, fmt::format("expected {}, got {}", number_phrase(unit), describe(x)));
+  }
+  if (!std::isfinite(d)) n.fail(k, fmt::format("expected a finite number, got {}", num(d)));
+  return d;
+}
+
+std::optional<double> opt_number(const Node& n, std::string_view k, std::string_view unit) {
+  const Value* x = n.find(k);
+  if (x == nullptr) return std::nullopt;
+  return number_value(n, k, *x, unit);
+}
+
+double req_number(const Node& n, std::string_view k, std::string_view unit) {
+  auto d = opt_number(n, k, unit);
+  if (!d) n.fail(k, fmt::format("missing required key (expected {})", number_phrase(unit)));
+  return *d;
+}
+
+double number_or(const Node& n, std::string_view k, std::string_view unit, double fallback) {
+  if (auto d = opt_number(n, k, unit)) return *d;
+  n.put_default(k, Value(fallback));
+  return fallback;
+}
+
+// Range checks: `expected` completes "expected ..., got x".
+void require(bool ok, const Node& n, std::string_view k, std::string_view expected, double got) {
+  if (!ok) n.fail(k, fmt::format("expected {}, got {}", expected, num(got)));
+}
+double positive(const Node& n, std::string_view k, double x, std::string_view what) {
+  require(x > 0.0, n, k, fmt::format("a positive {}", what), x);
+  return x;
+}
+double non_negative(const Node& n, std::string_view k, double x, std::string_view what) {
+  require(x >= 0.0, n, k, fmt::format("a non-negative {}", what), x);
+  return x;
+}
+double restitution(const Node& n, std::string_view k, double e) {
+  require(e > 0.0 && e <= 1.0, n, k, "a coefficient of restitution with 0 < e <= 1", e);
+  return e;
+}
+
+std::optional<std::string> opt_string(const Node& n, std::string_view k) {
+  const Value* x = n.find(k);
+  if (x == nullptr) return std::nullopt;
+  if (!x->is_string()) n.fail(k, fmt::format("expected a string, got {}", describe(*x)));
+  return x->as_string().str;
+}
+
+std::string req_string(const Node& n, std::string_view k) {
+  auto s = opt_string(n, k);
+  if (!s) n.fail(k, "missing required key (expected a string)");
+  return *s;
+}
+
+std::string choices_text(const std::vector<std::string>& choices) {
+  std::string out;
+  for (std::size_t i = 0; i < choices.size(); ++i) {
+    if (i > 0) out += i + 1 == choices.size() ? " or " : ", ";
+    out += quoted_string(choices[i]);
+  }
+  return out;
+}
+
+// An enumeration: one of `choices`, written back with its default when absent.
+std::string choice(const Node& n, std::string_view k, const std::vector<std::string>& choices,
+                   const std::string& fallback) {
+  const Value* x = n.find(k);
+  if (x == nullptr) {
+    n.put_default(k, Value(fallback));
+    return fallback;
+  }
+  if (!x->is_string())
+    n.fail(k, fmt::format("expected one of {}, got {}", choices_text(choices), describe(*x)));
+  const std::string s = x->as_string().str;
+  if (std::find(choices.begin(), choices.end(), s) == choices.end()) {
+    std::string reason = fmt::format("expected one of {}, got {}", choices_text(choices), quoted_string(s));
+    if (auto guess = closest(s, choices)) reason += fmt::format("; did you mean {}?", quoted_string(*guess));
+    n.fail(k, reason);
+  }
+  return s;
+}
+
+std::optional<bool> opt_bool(const Node& n, std::string_view k) {
+  const Value* x = n.find(k);
+  if (x == nullptr) return std::nullopt;
+  if (!x->is_boolean()) n.fail(k, fmt::format("expected a boolean (true or false), got {}", describe(*x)));
+  return x->as_boolean();
+}
+
+std::optional<Vec3> opt_vec3(const Node& n, std::string_view k, std::string_view unit) {
+  const Value* x = n.find(k);
+  if (x == nullptr) return std::nullopt;
+  const std::string expected = fmt::format("an array of 3 numbers ({})", unit);
+  if (!x->is_array()) n.fail(k, fmt::format("expected {}, got {}", expected, describe(*x)));
+  const Array& a = x->as_array();
+  if (a.size() != 3) n.fail(k, fmt::format("expected {}, got {}", expected, describe(*x)));
+  double c[3] = {0.0, 0.0, 0.0};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (a[i].is_floating()) {
+      c[i] = a[i].as_floating();
+    } else if (a[i].is_integer()) {
+      c[i] = static_cast<double>(a[i].as_integer());
+    } else {
+      n.fail(k, fmt::format("expected {}, got {} as element {}", expected, describe(a[i]), i));
+    }
+    if (!std::isfinite(c[i]))
+      n.fail(k, fmt::format("expected finite numbers, got {} as element {}", num(c[i]), i));
+  }
+  return Vec3{c[0], c[1], c[2]};
+}
+
+Vec3 req_vec3(const Node& n, std::string_view k, std::string_view unit) {
+  auto v = opt_vec3(n, k, unit);
+  if (!v) n.fail(k, fmt::format("missing required key (expected an array of 3 numbers ({}))", unit));
+  return *v;
+}
+
+std::array<std::int64_t, 3> req_int3(const Node& n, std::string_view k) {
+  const Value* x = n.find(k);
+  const std::string expected = "an array of 3 integers";
+  if (x == nullptr) n.fail(k, fmt::format("missing required key (expected {})", expected));
+  if (!x->is_array()) n.fail(k, fmt::format("expected {}, got {}", expected, describe(*x)));
+  const Array& a = x->as_array();
+  if (a.size() != 3) n.fail(k, fmt::format("expected {}, got {}", expected, describe(*x)));
+  std::array<std::int64_t, 3> out{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!a[i].is_integer())
+      n.fail(k, fmt::format("expected {}, got {} as element {}", expected, describe(a[i]), i));
+    out[i] = a[i].as_integer();
+  }
+  return out;
+}
+
+// ----------------------------------------------------------------------------------------
+// The scene.
+
+struct Loaded {
+  Scene scene;
+  std::map<std::string, std::string> comments;  // dotted key -> comment for the resolved text
+};
+
+std::uint32_t material_ref(const Node& n, std::string_view k, const std::vector<Material>& materials) {
+  const std::string name = req_string(n, k);
+  std::vector<std::string> names;
+  for (std::size_t i = 0; i < materials.size(); ++i) {
+    if (materials[i].name == name) return static_cast<std::uint32_t>(i);
+    names.push_back(materials[i].name);
+  }
+  std::string reason = fmt::format("unknown material {}", quoted_string(name));
+  if (auto guess = closest(name, names)) reason += fmt::format("; did you mean {}?", quoted_string(*guess));
+  reason += fmt::format(" (materials: {})", choices_text(names));
+  n.fail(k, reason);
+}
+
+Material read_material(const Node& m, const std::string& name) {
+  Material mat;
+  mat.name = name;
+  mat.diameter_m = positive(m, "diameter", req_number(m, "diameter", "m"), "length in m");
+  mat.density_kg_per_m3 = positive(m, "density", req_number(m, "density", "kg/m^3"), "density in kg/m^3");
+  mat.cohesive = opt_bool(m, "cohesive").value_or(false);
+  m.put_default("cohesive", Value(mat.cohesive));
+  const auto youngs = opt_number(m, "youngs_modulus", "Pa");
+  const auto poisson = opt_number(m, "poisson_ratio", "");
+  const auto gamma = opt_number(m, "surface_energy", "J/m^2");
+  if (youngs) mat.youngs_modulus_pa = positive(m, "youngs_modulus", *youngs, "Young's modulus in Pa");
+  if (poisson) {
+    require(*poisson > -1.0 && *poisson < 0.5, m, "poisson_ratio", "a Poisson ratio with -1 < nu < 0.5",
+            *poisson);
+    mat.poisson_ratio = *poisson;
+  }
+  if (mat.cohesive) {
+    if (!youngs)
+      m.fail("youngs_modulus", "missing: required when cohesive = true (Young's modulus in Pa, > 0)");
+    if (!poisson) m.fail("poisson_ratio", "missing: required when cohesive = true (-1 < nu < 0.5)");
+    if (!gamma) m.fail("surface_energy", "missing: required when cohesive = true (J/m^2, > 0)");
+    mat.surface_energy_j_per_m2 = positive(m, "surface_energy", *gamma, "surface energy in J/m^2");
+  } else if (gamma) {
+    m.fail("surface_energy",
+           "given on a material that is not cohesive, where it would be unused; "
+           "set cohesive = true or remove it");
+  }
+  return mat;
+}
+
+Loaded build_scene(Value& root, Reporter& rep) {
+  Loaded out;
+  Scene& s = out.scene;
+  const Node top{&rep, &root, ""};
+
+  if (top.has("description")) (void)req_string(top, "description");
+
+  // [domain]
+  const Node domain = top.required_table("domain");
+  s.x_length_m = positive(domain, "x_length", req_number(domain, "x_length", "m"), "length in m");
+  s.y_length_m = positive(domain, "y_length", req_number(domain, "y_length", "m"), "length in m");
+
+  // [gravity]
+  if (auto g = top.table("gravity")) {
+    s.gravity_m_per_s2 =
+        non_negative(*g, "acceleration", req_number(*g, "acceleration", "m/s^2"), "acceleration in m/s^2");
+  }
+
+  // [materials.NAME], in file order
+  const Node materials = top.required_table("materials");
+  if (materials.v->as_table().empty())
+    materials.fail_self("at least one material [materials.NAME] is required");
+  for (auto& [name, value] : materials.v->as_table()) {
+    s.materials.push_back(read_material(Node{&rep, &value, materials.key(name)}, name));
+  }
+  const Material* cohesive = s.cohesive_material();
+
+  // [contact]
+  const Node contact = top.required_table("contact");
+  const Node linear = contact.required_table("linear");
+  s.linear.stiffness_n_per_m =
+      positive(linear, "stiffness", req_number(linear, "stiffness", "N/m"), "stiffness in N/m");
+  s.linear.restitution = restitution(linear, "restitution", req_number(linear, "restitution", ""));
+
+  if (auto jkr = contact.table("jkr")) {
+    if (cohesive == nullptr) {
+      jkr->fail_self(
+          "[contact.jkr] is given but no material is cohesive; remove it or set cohesive = true on a "
+          "material");
+    }
+    JkrContactSettings j;
+    j.rupture = choice(*jkr, "rupture", {"force_minimum", "fixed_grip"}, "force_minimum") == "fixed_grip"
+                    ? RuptureCriterion::fixed_grip
+                    : RuptureCriterion::force_minimum;
+    j.damping =
+        choice(*jkr, "damping", {"tsuji", "none"}, "tsuji") == "none" ? JkrDamping::none : JkrDamping::tsuji;
+    if (j.damping == JkrDamping::tsuji) {
+      j.restitution = restitution(*jkr, "restitution", number_or(*jkr, "restitution", "", 0.9));
+    } else if (jkr->has("restitution")) {
+      jkr->fail(
+          "restitution",
+          "given with damping = \"none\", where it would be unused; remove it or use damping = \"tsuji\"");
+    }
+    const std::string mixing = choice(*jkr, "modulus_mixing", {"standard", "paper_text"}, "standard");
+    j.modulus_mixing = mixing == "paper_text" ? ModulusMixing::paper_text : ModulusMixing::standard;
+    if (j.modulus_mixing == ModulusMixing::paper_text) {
+      for (const Material& m : s.materials) {
+        if (m.cohesive && (m.youngs_modulus_pa != cohesive->youngs_modulus_pa ||
+                           m.poisson_ratio != cohesive->poisson_ratio)) {
+          jkr->fail(
+              "modulus_mixing",
+              fmt::format("\"paper_text\" needs all cohesive materials to have equal youngs_modulus and "
+                          "poisson_ratio, but {} and {} differ; use \"standard\"",
+                          quoted_string(cohesive->name), quoted_string(m.name)));
+        }
+      }
+    }
+    s.jkr = j;
+  } else if (cohesive != nullptr) {
+    rep.fail(contact.key("jkr"), contact.v,
+             fmt::format("missing: material {} is cohesive, so the scene needs [contact.jkr]",
+                         quoted_string(cohesive->name)));
+  }
+
+  // [walls]
+  if (auto walls = top.table("walls")) {
+    if (auto bottom = walls->table("bottom")) {
+      BottomWallSettings b;
+      b.stiffness_n_per_m =
+          positive(*bottom, "stiffness", number_or(*bottom, "stiffness", "N/m", s.linear.stiffness_n_per_m),
+                   "stiffness in N/m");
+      s.bottom_wall = b;
+    }
+    if (auto topw = walls->table("top")) {
+      s.top_wall = TopWallSettings{positive(*topw, "z", req_number(*topw, "z", "m"), "height in m")};
+    }
+  }
+
+  // [vibration]
+  if (auto vib = top.table("vibration")) {
+    if (!s.bottom_wall)
+      vib->fail_self("[vibration] moves the bottom wall, but the scene has no [walls.bottom]");
+    VibrationSettings v;
+    v.frequency_hz = positive(*vib, "frequency", req_number(*vib, "frequency", "Hz"), "frequency in Hz");
+    const auto phi = opt_number(*vib, "phi", "");
+    const auto amplitude = opt_number(*vib, "amplitude", "m");
+    if (phi && amplitude) {
+      vib->fail("amplitude",
+                "vibration.phi and vibration.amplitude are both given; give exactly one of them");
+    }
+    if (!phi && !amplitude)
+      vib->fail_self("give exactly one of vibration.phi (energy ratio) or vibration.amplitude (m)");
+    if (phi) {
+      non_negative(*vib, "phi", *phi, "energy ratio");
+      if (cohesive == nullptr) {
+        vib->fail("phi",
+                  "phi is defined by the cohesive material's d, gamma and m, but no material is cohesive; "
+                  "give vibration.amplitude instead");
+      }
+      const double d = cohesive->diameter_m;
+      const double scale = std::numbers::pi * d * d * cohesive->surface_energy_j_per_m2 / cohesive->mass_kg();
+      v.phi = *phi;
+      v.amplitude_m = std::sqrt(*phi * scale) / (2.0 * std::numbers::pi * v.frequency_hz);
+      out.comments[vib->key("phi")] =
+          fmt::format("derived amplitude A = {:.6g} m (from material {}; not read back)", v.amplitude_m,
+                      quoted_string(cohesive->name));
+    } else {
+      v.amplitude_m = non_negative(*vib, "amplitude", *amplitude, "amplitude in m");
+    }
+    v.phase_rad = number_or(*vib, "phase", "rad", 0.0);
+    v.offset_m = number_or(*vib, "offset", "m", 0.0);
+    s.vibration = v;
+  }
+  const double wall_z0 =
+      s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m * std::sin(s.vibration->phase_rad) : 0.0;
+  if (s.top_wall && s.bottom_wall) {
+    const double highest = s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m : 0.0;
+    auto walls = top.table("walls");
+    const Node topw = *walls->table("top");
+    require(s.top_wall->z_m > highest, topw, "z",
+            fmt::format("a height above the highest bottom wall position {} m", num(highest)),
+            s.top_wall->z_m);
+  }
+
+  // [particles]
+  const Node particles = top.required_table("particles");
+  // Checks one particle against the box and the walls; `key` names what placed it.
+  auto check_particle = [&](const ParticleSpec& p, const Node& n, std::string_view k,
+                            const std::string& who) {
+    const double radius = s.materials[p.material].radius_m();
+    const Vec3& x = p.position_m;
+    if (!(x.x >= 0.0 && x.x < s.x_length_m)) {
+      n.fail(k, fmt::format("{} at x = {} m is outside the box: need 0 <= x < domain.x_length = {} m", who,
+                            num(x.x), num(s.x_length_m)));
+    }
+    if (!(x.y >= 0.0 && x.y < s.y_length_m)) {
+      n.fail(k, fmt::format("{} at y = {} m is outside the box: need 0 <= y < domain.y_length = {} m", who,
+                            num(x.y), num(s.y_length_m)));
+    }
+    if (s.bottom_wall && !(x.z > wall_z0)) {
+      n.fail(k, fmt::format("{} at z = {} m is not above the bottom wall at z_w(0) = {} m", who, num(x.z),
+                            num(wall_z0)));
+    }
+    if (s.top_wall && !(x.z + radius <= s.top_wall->z_m)) {
+      n.fail(k,
+             fmt::format("{} at z = {} m with radius {} m reaches above the top wall at walls.top.z = {} m",
+                         who, num(x.z), num(radius), num(s.top_wall->z_m)));
+    }
+  };
+
+  auto lattice = particles.table("lattice");
+  if (lattice) {
+    const auto counts = req_int3(*lattice, "counts");
+    for (const auto c : counts) {
+      if (c < 1) lattice->fail("counts", fmt::format("expected integers >= 1, got {}", c));
+    }
+    constexpr std::int64_t kMaxParticles = std::numeric_limits<std::uint32_t>::max();
+    if (counts[0] > kMaxParticles / counts[1] || counts[0] * counts[1] > kMaxParticles / counts[2]) {
+      lattice->fail("counts", fmt::format("too many particles; at most {} are supported", kMaxParticles));
+    }
+    const double spacing = positive(*lattice, "spacing", req_number(*lattice, "spacing", "m"), "length in m");
+    const Vec3 origin = req_vec3(*lattice, "origin", "m");
+    const std::uint32_t material = material_ref(*lattice, "material", s.materials);
+    const auto nx = static_cast<std::size_t>(counts[0]);
+    const auto ny = static_cast<std::size_t>(counts[1]);
+    const auto nz = static_cast<std::size_t>(counts[2]);
+    s.particles.reserve(nx * ny * nz);
+    for (std::size_t k = 0; k < nz; ++k) {
+      for (std::size_t j = 0; j < ny; ++j) {
+        for (std::size_t i = 0; i < nx; ++i) {
+          ParticleSpec p;
+          p.position_m =
+              Vec3{origin.x + spacing * static_cast<double>(i), origin.y + spacing * static_cast<double>(j),
+                   origin.z + spacing * static_cast<double>(k)};
+          p.material = material;
+          s.particles.push_back(p);
+        }
+      }
+    }
+
+    if (auto agg = particles.table("agglomerate")) {
+      const std::uint32_t agg_material = material_ref(*agg, "material", s.materials);
+      if (!s.materials[agg_material].cohesive) {
+        agg->fail("material",
+                  fmt::format("material {} is not cohesive; the agglomerate needs a material with "
+                              "cohesive = true",
+                              quoted_string(s.materials[agg_material].name)));
+      }
+      const auto centre = req_int3(*agg, "centre_index");
+      for (std::size_t a = 0; a < 3; ++a) {
+        if (centre[a] < 0 || centre[a] >= counts[a]) {
+          agg->fail("centre_index",
+                    fmt::format("index {} along axis {} is outside the lattice: need 0 <= index < "
+                                "particles.lattice.counts[{}] = {}",
+                                centre[a], "xyz"[a], a, counts[a]));
+        }
+      }
+      const double radius = positive(*agg, "radius", req_number(*agg, "radius", "m"), "length in m");
+      const double limit = radius * (1.0 + 1e-9);
+      for (std::size_t k = 0; k < nz; ++k) {
+        for (std::size_t j = 0; j < ny; ++j) {
+          for (std::size_t i = 0; i < nx; ++i) {
+            const auto di = static_cast<std::int64_t>(i) - centre[0];
+            const auto dj = static_cast<std::int64_t>(j) - centre[1];
+            const auto dk = static_cast<std::int64_t>(k) - centre[2];
+            const double distance = spacing * std::sqrt(static_cast<double>(di * di + dj * dj + dk * dk));
+            if (distance <= limit) s.particles[i + nx * (j + ny * k)].material = agg_material;
+          }
+        }
+      }
+    }
+    for (std::size_t k = 0; k < nz; ++k) {
+      for (std::size_t j = 0; j < ny; ++j) {
+        for (std::size_t i = 0; i < nx; ++i) {
+          const std::size_t index = i + nx * (j + ny * k);
+          check_particle(s.particles[index], *lattice, "origin",
+                         fmt::format("lattice particle {} (index ({}, {}, {}); origin + spacing * index)",
+                                     index, i, j, k));
+        }
+      }
+    }
+  } else if (particles.has("agglomerate")) {
+    rep.fail(particles.key("agglomerate"), particles.find("agglomerate"),
+             "[particles.agglomerate] selects lattice particles, but there is no [particles.lattice]");
+  }
+
+  if (Value* list = particles.find("list")) {
+    Array& entries = list->as_array();
+    for (std::size_t e = 0; e < entries.size(); ++e) {
+      const Node entry{&rep, &entries[e], fmt::format("{}[{}]", particles.key("list"), e)};
+      ParticleSpec p;
+      p.position_m = req_vec3(entry, "position", "m");
+      p.velocity_m_per_s = opt_vec3(entry, "velocity", "m/s").value_or(Vec3{});
+      p.material = material_ref(entry, "material", s.materials);
+      check_particle(p, entry, "position", fmt::format("particle {}", s.particles.size()));
+      s.particles.push_back(p);
+    }
+  }
+  if (s.particles.empty()) {
+    particles.fail_self("no particles: give [particles.lattice] and/or [[particles.list]] entries");
+  }
+
+  // Diameters of the materials in use.
+  double d_min = std::numeric_limits<double>::infinity();
+  double d_max = 0.0;
+  {
+    std::vector<bool> used(s.materials.size(), false);
+    for (const auto& p : s.particles) used[p.material] = true;
+    for (std::size_t i = 0; i < s.materials.size(); ++i) {
+      if (!used[i]) continue;
+      d_min = std::min(d_min, s.materials[i].diameter_m);
+      d_max = std::max(d_max, s.materials[i].diameter_m);
+    }
+  }
+
+  // [integrator]
+  {
+    const Node integrator = top.ensure_table("integrator");
+    const std::string kind = [&] {
+      const Value* x = integrator.find("kind");
+      if (x != nullptr && x->is_string() &&
+          (x->as_string().str == "multirate" || x->as_string().str == "hybrid")) {
+        integrator.fail("kind",
+                        fmt::format("{} is not implemented yet (reserved for a later issue); use \"fixed\"",
+                                    quoted_string(x->as_string().str)));
+      }
+      return choice(integrator, "kind", {"fixed"}, "fixed");
+    }();
+    (void)kind;
+    s.integrator = IntegratorKind::fixed;
+    if (auto dt = opt_number(integrator, "dt", "s"))
+      s.dt_s = positive(integrator, "dt", *dt, "time step in s");
+  }
+
+  // [neighbor]
+  {
+    const Node neighbor = top.ensure_table("neighbor");
+    s.skin_m = positive(neighbor, "skin", number_or(neighbor, "skin", "m", 0.1 * d_min), "length in m");
+    const double cell = d_max + s.skin_m;
+    const double need = 3.0 * cell;
+    if (s.x_length_m < need) {
+      domain.fail("x_length", fmt::format("the box is too small for the neighbour grid: need x_length >= 3 * "
+                                          "(largest diameter + neighbor.skin) = {} m, got {} m",
+                                          num(need), num(s.x_length_m)));
+    }
+    if (s.y_length_m < need) {
+      domain.fail("y_length", fmt::format("the box is too small for the neighbour grid: need y_length >= 3 * "
+                                          "(largest diameter + neighbor.skin) = {} m, got {} m",
+                                          num(need), num(s.y_length_m)));
+    }
+  }
+
+  // [run]
+  {
+    const Node run = top.required_table("run");
+    const auto periods = opt_number(run, "periods", "");
+    const auto time = opt_number(run, "time", "s");
+    if (periods && time)
+      run.fail("time", "run.periods and run.time are both given; give exactly one of them");
+    if (!periods && !time)
+      run.fail_self("give exactly one of run.periods (vibration periods) or run.time (s)");
+    if (periods) {
+      positive(run, "periods", *periods, "number of periods");
+      if (!s.vibration) {
+        run.fail("periods",
+                 "run.periods counts vibration periods, but the scene has no [vibration]; use run.time (s)");
+      }
+      s.end_time_s = *periods / s.vibration->frequency_hz;
+      out.comments[run.key("periods")] = fmt::format("end time = {} s", num(s.end_time_s));
+    } else {
+      s.end_time_s = positive(run, "time", *time, "time in s");
+    }
+  }
+
+  // [output]
+  {
+    const Node output = top.ensure_table("output");
+    const double fallback = s.vibration ? (1.0 / s.vibration->frequency_hz) / 100.0 : s.end_time_s / 100.0;
+    s.series_interval_s = positive(output, "series_interval",
+                                   number_or(output, "series_interval", "s", fallback), "interval in s");
+    if (auto snap = opt_number(output, "snapshot_interval", "s")) {
+      s.snapshot_interval_s = positive(output, "snapshot_interval", *snap, "interval in s");
+    }
+  }
+  return out;
+}
+
+// ----------------------------------------------------------------------------------------
+// The resolved scene as TOML text, in schema order.
+
+std::string format_key(const std::string& k) { return is_bare_key(k) ? k : quoted_string(k); }
+
+std::string format_value(const Value& v) {
+  switch (v.type()) {
+    case toml::value_t::boolean:
+      return v.as_boolean() ? "true" : "false";
+    case toml::value_t::integer:
+      return std::to_string(v.as_integer());
+    case toml::value_t::floating:
+      return toml_float(v.as_floating());
+    case toml::value_t::string:
+      return quoted_string(v.as_string().str);
+    case toml::value_t::array: {
+      std::string t = "[";
+      const Array& a = v.as_array();
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        if (i > 0) t += ", ";
+        t += format_value(a[i]);
+      }
+      return t + "]";
+    }
+    case toml::value_t::table: {
+      std::string t = "{";
+      bool first = true;
+      for (const auto& [k, x] : v.as_table()) {
+        t += first ? " " : ", ";
+        first = false;
+        t += format_key(k) + " = " + format_value(x);
+      }
+      return t + (first ? "}" : " }");
+    }
+    default:
+      break;
+  }
+  // Dates and times are refused by the readers before a scene is resolved.
+  throw std::logic_error("scene serializer: unexpected TOML value type");
+}
+
+std::string dotted(const std::vector<std::string>& parts) {
+  std::string out;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    if (i > 0) out += '.';
+    out += parts[i];
+  }
+  return out;
+}
+std::string header_path(const std::vector<std::string>& parts) {
+  std::string out;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    if (i > 0) out += '.';
+    out += format_key(parts[i]);
+  }
+  return out;
+}
+
+class ResolvedWriter {
+ public:
+  explicit ResolvedWriter(const std::map<std::string, std::string>& comments) : comments_(comments) {}
+
+  void leaves(const Value& t, const Schema& schema, const std::string& key_path) {
+    for (const auto& [k, s] : schema.children) {
+      if (s.kind != Schema::Kind::leaf || !t.contains(k)) continue;
+      out_ += format_key(k) + " = " + format_value(t.as_table().at(k));
+      auto c = comments_.find(join_key(key_path, k));
+      if (c != comments_.end()) out_ += "  # " + c->second;
+      out_ += '\n';
+    }
+  }
+
+  void table(const Value& t, const Schema& schema, const std::vector<std::string>& parts) {
+    bool has_leaves = false;
+    bool has_subtables = false;
+    for (const auto& [k, s] : schema.children) {
+      if (!t.contains(k)) continue;
+      (s.kind == Schema::Kind::leaf ? has_leaves : has_subtables) = true;
+    }
+    if (!parts.empty() && (has_leaves || !has_subtables)) out_ += "\n[" + header_path(parts) + "]\n";
+    leaves(t, schema, dotted(parts));
+    for (const auto& [k, s] : schema.children) {
+      if (s.kind == Schema::Kind::leaf || !t.contains(k)) continue;
+      const Value& child = t.as_table().at(k);
+      std::vector<std::string> sub = parts;
+      sub.push_back(k);
+      if (s.kind == Schema::Kind::table) {
+        table(child, s, sub);
+      } else if (s.kind == Schema::Kind::named_tables) {
+        for (const auto& [name, entry] : child.as_table()) {
+          std::vector<std::string> named = sub;
+          named.push_back(name);
+          table(entry, s, named);  // the entry keys are the named_tables node's children
+        }
+      } else {
+        const Array& a = child.as_array();
+        for (std::size_t i = 0; i < a.size(); ++i) {
+          out_ += "\n[[" + header_path(sub) + "]]\n";
+          leaves(a[i], s, fmt::format("{}[{}]", dotted(sub), i));
+        }
+      }
+    }
+  }
+
+  std::string take() { return std::move(out_); }
+
+ private:
+  const std::map<std::string, std::string>& comments_;
+  std::string out_;
+};
+
+std::string resolved_text(const Value& root, const std::map<std::string, std::string>& comments) {
+  ResolvedWriter w(comments);
+  w.table(root, scene_schema(), {});
+  return "# Resolved dem scene: the scene file after --set overrides, every default filled in.\n" + w.take();
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------
+
+Scene load_scene_text(const std::string& toml_text, const std::string& display_name,
+                      const std::vector<std::string>& overrides) {
+  Reporter rep(display_name);
+  Value root;
+  try {
+    std::istringstream in(toml_text);
+    root = parse_toml(in, display_name);
+  } catch (const toml::exception& e) {
+    throw SceneError(display_name, "", fmt::format("TOML syntax error: {}", e.what()),
+                     static_cast<unsigned>(e.location().line()));
+  } catch (const std::exception& e) {
+    throw SceneError(display_name, "", fmt::format("cannot read TOML: {}", e.what()));
+  }
+  if (!root.is_table()) throw SceneError(display_name, "", "the scene is not a TOML table");
+
+  for (const std::string& o : overrides) apply_override(root, o, rep);
+  check_structure(root, scene_schema(), "", rep);
+
+  Loaded loaded = build_scene(root, rep);
+  loaded.scene.source_path = display_name;
+  loaded.scene.resolved_toml = resolved_text(root, loaded.comments);
+  return std::move(loaded.scene);
+}
+
+Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw SceneError(path, "", "cannot open file (it is a directory)");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw SceneError(path, "", "cannot open file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw SceneError(path, "", "cannot read file");
+  return load_scene_text(text.str(), path, overrides);
+}
+
+}  // namespace dem
