@@ -10,3 +10,4 @@ function(dem_add_test name)
 endfunction()
 
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
+dem_add_test(test_scene test_main.cpp test_scene.cpp)
