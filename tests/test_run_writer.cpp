@@ -51,7 +51,8 @@ class Reader {
     std::size_t start = 1;
     while (start <= path.size()) {
       const std::size_t end = std::min(path.find('/', start), path.size());
-      partial += "/" + path.substr(start, end - start);
+      partial += '/';  // (not "/" + substr: GCC 12 -Wrestrict false positive at -O3)
+      partial.append(path, start, end - start);
       if (H5Lexists(id_, partial.c_str(), H5P_DEFAULT) <= 0) return false;
       start = end + 1;
     }

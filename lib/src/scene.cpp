@@ -1,5 +1,7 @@
 #include "dem/scene/scene.hpp"
 
+#include <fmt/format.h>
+
 #include <numbers>
 #include <utility>
 
@@ -24,12 +26,8 @@ namespace {
 std::string compose_message(const std::string& file, unsigned line, const std::string& key,
                             const std::string& reason) {
   std::string message;
-  if (!file.empty()) {
-    message += file;
-    if (line > 0) message += ":" + std::to_string(line);
-    message += ": ";
-  }
-  if (!key.empty()) message += key + ": ";
+  if (!file.empty()) message = line > 0 ? fmt::format("{}:{}: ", file, line) : fmt::format("{}: ", file);
+  if (!key.empty()) message += fmt::format("{}: ", key);
   message += reason;
   return message;
 }
