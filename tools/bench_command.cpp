@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fmt/format.h>
 #include <memory>
@@ -19,12 +20,6 @@ namespace dem {
 
 namespace {
 
-double peak_rss_mb() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in kB on Linux
-}
-
 struct CaseResult {
   std::string name;
   std::size_t particles = 0;
@@ -32,7 +27,7 @@ struct CaseResult {
   double best_particle_steps_per_s = 0.0;
   double wall_s_per_period = 0.0;
   std::uint64_t steps = 0, rebuilds = 0;
-  double pairs_per_particle = 0.0;
+  double contacts_per_particle = 0.0;
   double peak_rss_mb = 0.0;
 };
 
@@ -47,45 +42,65 @@ Scene without_cohesion(Scene scene) {
   return scene;
 }
 
-CaseResult run_case(const std::string& name, const Scene& scene, double dt, double particle_steps) {
-  System system(scene);
-  VelocityVerlet verlet(dt);
-  const std::size_t n = system.particles().size();
-  // Warm-up: 100 steps (first rebuilds, caches), not timed.
-  for (int k = 0; k < 100; ++k) verlet.step(system);
-  const std::uint64_t rebuilds0 = system.neighbor_search().build_count();
-  constexpr int kWindows = 5;
-  const auto steps_per_window = static_cast<std::uint64_t>(std::max(20.0, particle_steps / kWindows / static_cast<double>(n)));
+// One benchmark case: a system stepped in timed windows.
+struct Case {
+  std::string name;
+  Scene scene;
+  std::unique_ptr<System> system;
+  std::unique_ptr<VelocityVerlet> verlet;
   std::vector<double> rates;
-  for (int w = 0; w < kWindows; ++w) {
-    const auto start = std::chrono::steady_clock::now();
-    for (std::uint64_t k = 0; k < steps_per_window; ++k) verlet.step(system);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    rates.push_back(static_cast<double>(steps_per_window * n) / seconds);
+  std::uint64_t timed_steps = 0, rebuilds_before = 0;
+  double peak_rss_mb = 0.0;
+
+  Case(std::string n, Scene s, double dt) : name(std::move(n)), scene(std::move(s)) {
+    system = std::make_unique<System>(scene);
+    verlet = std::make_unique<VelocityVerlet>(dt);
+    verlet->advance_to(*system, INFINITY, 100);  // warm-up, not timed
+    rebuilds_before = system->neighbor_search().build_count();
+    peak_rss_mb = peak_rss_mb_now();
   }
-  std::sort(rates.begin(), rates.end());
-  CaseResult r;
-  r.name = name;
-  r.particles = n;
-  r.particle_steps_per_s = rates[kWindows / 2];
-  r.best_particle_steps_per_s = rates.back();
-  const double period = scene.vibration ? 1.0 / scene.vibration->frequency_hz : 0.01;
-  r.wall_s_per_period = period / dt * static_cast<double>(n) / r.particle_steps_per_s;
-  r.steps = steps_per_window * kWindows;
-  r.rebuilds = system.neighbor_search().build_count() - rebuilds0;
-  std::size_t pairs = 0;
-  for (const auto& term : system.pair_terms()) pairs += term->count_contacts(system.particles(), system.images());
-  r.pairs_per_particle = static_cast<double>(pairs) / static_cast<double>(n);
-  r.peak_rss_mb = peak_rss_mb();
-  return r;
-}
+  static double peak_rss_mb_now() {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in kB on Linux
+  }
+  // Start from another case's particle state (same particles, same order).
+  void adopt_state_of(const Case& other) {
+    system->set_particle_state(other.system->particles().position, other.system->particles().velocity,
+                               other.system->time());
+  }
+  void window(std::uint64_t steps) {
+    const auto start = std::chrono::steady_clock::now();
+    verlet->advance_to(*system, INFINITY, steps);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    rates.push_back(static_cast<double>(steps * system->particles().size()) / seconds);
+    timed_steps += steps;
+  }
+  CaseResult result(double dt) const {
+    std::vector<double> sorted = rates;
+    std::sort(sorted.begin(), sorted.end());
+    CaseResult r;
+    r.name = name;
+    r.particles = system->particles().size();
+    r.particle_steps_per_s = sorted[sorted.size() / 2];
+    r.best_particle_steps_per_s = sorted.back();
+    const double period = scene.vibration ? 1.0 / scene.vibration->frequency_hz : 0.01;
+    r.wall_s_per_period = period / dt * static_cast<double>(r.particles) / r.particle_steps_per_s;
+    r.steps = timed_steps;
+    r.rebuilds = system->neighbor_search().build_count() - rebuilds_before;
+    std::size_t contacts = 0;
+    for (const auto& term : system->pair_terms()) contacts += term->count_contacts(system->particles(), system->images());
+    r.contacts_per_particle = static_cast<double>(contacts) / static_cast<double>(r.particles);
+    r.peak_rss_mb = peak_rss_mb;
+    return r;
+  }
+};
 
 void print(const CaseResult& r) {
-  std::printf("%-34s %8zu %12.3g %12.3g %11.3g %7llu %8llu %9.2f %9.1f\n", r.name.c_str(), r.particles,
+  std::printf("%-36s %7zu %11.3g %11.3g %10.3g %6llu %8llu %10.2f %8.1f\n", r.name.c_str(), r.particles,
               r.particle_steps_per_s, r.best_particle_steps_per_s, r.wall_s_per_period,
               static_cast<unsigned long long>(r.steps), static_cast<unsigned long long>(r.rebuilds),
-              r.pairs_per_particle, r.peak_rss_mb);
-  std::fflush(stdout);
+              r.contacts_per_particle, r.peak_rss_mb);
 }
 
 }  // namespace
@@ -105,23 +120,39 @@ int bench_command(const BenchRequest& request) {
     std::fprintf(stderr, "dem: %s\n", e.what());
     return 2;
   }
-  std::printf("dem bench: fixed step dt = %.4g s, %.3g particle-steps per case (5 timed windows after 100 warm-up "
-              "steps), from the initial lattice\n",
-              request.dt_s, request.particle_steps);
-  std::printf("%-34s %8s %12s %12s %11s %7s %8s %9s %9s\n", "case", "N", "p-steps/s", "best", "s/period", "steps",
-              "rebuilds", "contacts/N", "peak MB");
+  std::printf("dem bench: fixed step dt = %.4g s; every case starts from the initial lattice, runs 100 untimed "
+              "steps, then %d timed windows of %llu steps, the cases' windows interleaved so that they share the "
+              "machine's load\n",
+              request.dt_s, request.windows, static_cast<unsigned long long>(request.steps_per_window));
   try {
-    const CaseResult cohesive = run_case("paper scene (JKR agglomerate)", paper, request.dt_s, request.particle_steps);
-    print(cohesive);
-    const CaseResult plain = run_case("paper bed without cohesion", without_cohesion(paper), request.dt_s, request.particle_steps);
-    print(plain);
-    std::printf("ratio non-cohesive / cohesive speed: %.3f\n", plain.particle_steps_per_s / cohesive.particle_steps_per_s);
-    if (request.large_bed) {
-      const CaseResult big = run_case("64 x 64 x 64 bed (JKR agglomerate)", large, request.dt_s, request.particle_steps);
-      print(big);
-      std::printf("cost per particle-step, 64^3 bed / paper bed: %.3f\n",
-                  cohesive.particle_steps_per_s / big.particle_steps_per_s);
+    std::vector<std::unique_ptr<Case>> cases;
+    cases.push_back(std::make_unique<Case>("paper scene (JKR agglomerate)", paper, request.dt_s));
+    cases.push_back(std::make_unique<Case>("paper bed, agglomerate not cohesive", without_cohesion(paper), request.dt_s));
+    // The paper's cases are built first, so their peak memory excludes the large bed.
+    if (request.large_bed)
+      cases.push_back(std::make_unique<Case>("64 x 64 x 64 bed (JKR agglomerate)", large, request.dt_s));
+    // The bed without cohesion starts every window from the paper scene's state: without the
+    // JKR agglomerate's pull the lattice keeps its symmetry and its columns never mix, so from
+    // t = 0 the two would do different work; from the same state they differ only in the
+    // agglomerate's contact law.
+    for (int w = 0; w < request.windows; ++w) {
+      cases[1]->adopt_state_of(*cases[0]);
+      for (auto& c : cases) c->window(request.steps_per_window);
     }
+    std::printf("%-36s %7s %11s %11s %10s %6s %8s %10s %8s\n", "case", "N", "p-steps/s", "best", "s/period",
+                "steps", "rebuilds", "contacts/N", "peak MB");
+    std::vector<CaseResult> results;
+    for (const auto& c : cases) {
+      results.push_back(c->result(request.dt_s));
+      print(results.back());
+    }
+    std::printf("p-steps/s: median over the windows; s/period: wall time per simulated period at the median speed; "
+                "peak MB: process peak RSS once the case was built\n");
+    std::printf("speed ratio, bed without cohesion / paper scene (same states): %.3f\n",
+                results[1].particle_steps_per_s / results[0].particle_steps_per_s);
+    if (request.large_bed)
+      std::printf("cost per particle-step ratio, 64^3 bed / paper scene: %.3f\n",
+                  results[0].particle_steps_per_s / results[2].particle_steps_per_s);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dem bench: %s\n", e.what());
     return 1;

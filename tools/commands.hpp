@@ -18,7 +18,8 @@ struct BenchRequest {
   std::string scene_path;              // the paper's scene
   std::vector<std::string> overrides;
   double dt_s = 3.17e-8;
-  double particle_steps = 4e7;         // work per case
+  int windows = 5;                     // timed windows per case
+  unsigned long long steps_per_window = 600;  // steps per window (every case the same)
   bool large_bed = true;               // also the 64 x 64 x 64 bed
 };
 int bench_command(const BenchRequest& request);

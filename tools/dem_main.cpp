@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
   bench.scene_path = "data/scenes/paper.toml";
   bench_cmd->add_option("--set", bench.overrides, "Override a scene key (repeatable)")->type_name("KEY=VALUE");
   bench_cmd->add_option("--dt", bench.dt_s, "Time step (s)")->capture_default_str();
-  bench_cmd->add_option("--particle-steps", bench.particle_steps, "Work per case")->capture_default_str();
+  bench_cmd->add_option("--windows", bench.windows, "Timed windows per case")->capture_default_str();
+  bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")->capture_default_str();
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
 
   try {

@@ -1,17 +1,21 @@
 #!/usr/bin/env bash
-# The test suite on a fresh machine: install what is missing, build (Release, warnings as
-# errors) and run every test through ctest. With --sanitize: a Debug build with
-# AddressSanitizer and UndefinedBehaviorSanitizer in build-sanitize/ instead.
+# The test suite on a fresh machine: install what is missing, build and run every test
+# through ctest, twice: a Release build (build/) and a Debug build with AddressSanitizer and
+# UndefinedBehaviorSanitizer (build-sanitize/). Warnings are errors in both.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tools/setup.sh
 dem_install_dependencies
-if [ "${1:-}" = "--sanitize" ]; then
-  dir=build-sanitize
-  dem_build "$dir" Debug -DDEM_SANITIZE=ON -DDEM_WERROR=ON
-  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-else
-  dir=build
-  dem_build "$dir" Release -DDEM_WERROR=ON
+# Release (warnings as errors), then Debug with AddressSanitizer and UndefinedBehaviorSanitizer.
+# --release or --sanitize runs only one of them.
+mode=${1:-all}
+case "$mode" in all|--release|--sanitize) ;; *) echo "usage: tools/test.sh [--release|--sanitize]" >&2; exit 2 ;; esac
+if [ "$mode" != --sanitize ]; then
+  dem_build build Release -DDEM_WERROR=ON
+  ctest --test-dir build --output-on-failure --parallel "$(nproc)"
 fi
-ctest --test-dir "$dir" --output-on-failure --parallel "$(nproc)"
+if [ "$mode" != --release ]; then
+  dem_build build-sanitize Debug -DDEM_SANITIZE=ON -DDEM_WERROR=ON
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    ctest --test-dir build-sanitize --output-on-failure --parallel "$(nproc)"
+fi

@@ -38,10 +38,23 @@ class System {
   bool has_gravity() const { return gravity_.has_value(); }
   Vec3 gravity() const { return gravity_.value_or(Vec3{}); }
 
+  // Replace positions and velocities (index order of particles()) and the time, then
+  // rebuild the neighbour lists and recompute the forces. Bond states are kept as they are.
+  void set_particle_state(const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities, double time_s);
+
   // Recompute forces at the current state and time (records bond events at this time).
   void compute_forces();
-  // After the positions moved: reflective walls, then a neighbour rebuild if one is due.
-  // Throws NumericalError on non-finite state.
+
+  // The two halves of a velocity-Verlet step, over all particles:
+  //   kick:        v += h (F/m + g)
+  //   kick_drift:  v += h_kick (F/m + g); x += h_drift v; then reflective walls and a
+  //                neighbour rebuild if one is due (throws NumericalError on non-finite state).
+  // kick_drift fuses the kick, the drift, the rebuild check and the clearing of the forces
+  // for the next compute_forces() into one pass over the particles: the step is limited by
+  // memory traffic on large beds. After kick_drift, call compute_forces() before reading F.
+  void kick(double h_s);
+  void kick_drift(double h_kick_s, double h_drift_s);
+  // After positions were moved by other means: reflective walls, then a rebuild if due.
   void after_drift();
 
   // Bond network of the cohesive particles; nullptr when the scene has no cohesion.
@@ -95,6 +108,7 @@ class System {
   double stability_limit_s_ = 0.0;
   double speed_limit_m_per_s_ = 0.0;
   std::uint64_t force_evaluations_ = 0;
+  bool forces_cleared_ = false;  // kick_drift zeroed the forces already
 };
 
 }  // namespace dem

@@ -197,8 +197,20 @@ void System::rebuild_neighbors() {
   if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
 }
 
+void System::set_particle_state(const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities,
+                                double time_s) {
+  if (positions.size() != particles_.size() || velocities.size() != particles_.size())
+    throw std::invalid_argument("set_particle_state: expected one position and one velocity per particle");
+  particles_.position = positions;
+  particles_.velocity = velocities;
+  time_s_ = time_s;
+  rebuild_neighbors();
+  compute_forces();
+}
+
 void System::compute_forces() {
-  std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
+  if (!forces_cleared_) std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
+  forces_cleared_ = false;
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
     OverlapWatch watch;
     watch.limit_m = class_overlap_limit_m_[c];
@@ -219,6 +231,70 @@ void System::compute_forces() {
     }
   }
   ++force_evaluations_;
+}
+
+namespace {
+
+// v += h (F/m + g) for every particle; gravity is a template parameter so that a scene
+// without it does not pay for it.
+template <bool kGravity>
+void kick_particles(ParticleArrays& p, double h, const Vec3& g) {
+  const std::size_t n = p.size();
+  Vec3* v = p.velocity.data();
+  const Vec3* f = p.force.data();
+  const double* inv_m = p.inverse_mass.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec3 a = f[i] * inv_m[i];
+    if constexpr (kGravity) a += g;
+    v[i] += a * h;
+  }
+}
+
+// The fused first half of a step. Returns true when some displacement since the last
+// neighbour build exceeds the limit or is not finite.
+template <bool kGravity>
+bool kick_drift_particles(ParticleArrays& p, double h_kick, double h_drift, const Vec3& g,
+                          const Vec3* reference, double limit_squared) {
+  const std::size_t n = p.size();
+  Vec3* x = p.position.data();
+  Vec3* v = p.velocity.data();
+  Vec3* f = p.force.data();
+  const double* inv_m = p.inverse_mass.data();
+  double worst = 0.0;
+  bool non_finite = false;
+  for (std::size_t i = 0; i < n; ++i) {
+    Vec3 a = f[i] * inv_m[i];
+    if constexpr (kGravity) a += g;
+    const Vec3 vi = v[i] + a * h_kick;
+    v[i] = vi;
+    x[i] += vi * h_drift;
+    f[i] = Vec3{};
+    const double d2 = norm_squared(x[i] - reference[i]);
+    worst = d2 > worst ? d2 : worst;
+    non_finite |= !(d2 == d2);
+  }
+  return non_finite || worst > limit_squared;
+}
+
+}  // namespace
+
+void System::kick(double h_s) {
+  if (gravity_)
+    kick_particles<true>(particles_, h_s, *gravity_);
+  else
+    kick_particles<false>(particles_, h_s, {});
+}
+
+void System::kick_drift(double h_kick_s, double h_drift_s) {
+  const Vec3* reference = neighbors_.reference_positions().data();
+  const double limit = neighbors_.rebuild_displacement_squared();
+  const bool rebuild_due =
+      gravity_ ? kick_drift_particles<true>(particles_, h_kick_s, h_drift_s, *gravity_, reference, limit)
+               : kick_drift_particles<false>(particles_, h_kick_s, h_drift_s, {}, reference, limit);
+  forces_cleared_ = true;
+  // A reflection moves a particle back by at most its overshoot; recheck only then.
+  const bool reflected = top_wall_ && top_wall_->reflect(particles_);
+  if (rebuild_due || (reflected && neighbors_.needs_rebuild(particles_))) rebuild_neighbors();
 }
 
 void System::after_drift() {

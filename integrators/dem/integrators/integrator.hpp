@@ -26,6 +26,11 @@ class Integrator {
   // Advance the system by one macro step; returns the step taken (s). The system's
   // forces are consistent with its state on entry and on return.
   virtual double step(System& system) = 0;
+  // Advance by whole macro steps until the system's time reaches t_target (the last step
+  // may end beyond it), doing at most max_steps; returns the steps taken. Integrators may
+  // do this faster than repeated step() calls (velocity Verlet merges the half kicks of
+  // consecutive steps); the result is the same trajectory.
+  virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps);
   // The step the integrator would take next (s).
   virtual double next_step_size() const = 0;
   const IntegratorStats& stats() const { return stats_; }

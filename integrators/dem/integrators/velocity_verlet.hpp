@@ -4,7 +4,10 @@
 //   v(t+h/2) = v(t) + (h/2) a(t);  x(t+h) = x(t) + h v(t+h/2);  a(t+h) = F(x(t+h), v(t+h/2)) / m;
 //   v(t+h)   = v(t+h/2) + (h/2) a(t+h).
 // Velocity-dependent forces (dashpots) see the half-step velocity, as in LAMMPS.
-// Time is t0 + n h, counted in whole steps so that it does not drift.
+// Time is t0 + n h, counted in whole steps so that it does not drift. Over several steps
+// (advance_to) the closing half kick of one step and the opening half kick of the next are
+// applied as one kick of h: the same trajectory (up to round-off) with one pass less over
+// the particles.
 #include "dem/integrators/integrator.hpp"
 
 namespace dem {
@@ -14,6 +17,7 @@ class VelocityVerlet final : public Integrator {
   explicit VelocityVerlet(double step_s, double start_time_s = 0.0) : step_s_(step_s), start_time_s_(start_time_s) {}
   std::string kind() const override { return "fixed"; }
   double step(System& system) override;
+  std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
   double next_step_size() const override { return step_s_; }
 
  private:

@@ -102,15 +102,19 @@ class TopWall {
     for (std::size_t i = 0; i < particles.size(); ++i)
       if (particles.position[i].z + particles.radius[i] > z_ - skin_m) candidates_.push_back(static_cast<std::uint32_t>(i));
   }
-  void reflect(ParticleArrays& particles) const {
+  // Returns whether any particle was reflected.
+  bool reflect(ParticleArrays& particles) const {
+    bool any = false;
     for (const std::uint32_t i : candidates_) {
       Vec3& x = particles.position[i];
       const double highest = z_ - particles.radius[i];
       if (x.z > highest) {
         x.z = 2.0 * highest - x.z;
         particles.velocity[i].z = -std::abs(particles.velocity[i].z);
+        any = true;
       }
     }
+    return any;
   }
   std::size_t candidate_count() const { return candidates_.size(); }
 

@@ -39,6 +39,11 @@ class NeighborSearch {
   // Wraps x and y into the box, bins the particles and refills `lists` (one per class).
   void build(ParticleArrays& particles, std::vector<PairList>& lists);
 
+  // Positions at the last build, and the squared displacement, (skin/2)^2, beyond which a
+  // rebuild is due (for callers that fuse the check into their own pass).
+  const std::vector<Vec3>& reference_positions() const { return position_at_build_; }
+  double rebuild_displacement_squared() const { return half_skin_squared_; }
+
   // Index of a particle whose position is not finite, or -1.
   static std::int64_t first_non_finite(const ParticleArrays& particles);
 
