@@ -36,3 +36,18 @@ add_test(NAME paper_scene_short_run_h5py
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
 add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)
+
+# The validation scenes of data/scenes/ run through `dem run`, their files checked with h5py.
+foreach(case binary_collision jkr_head_on wall_bounce)
+  set(out ${CMAKE_CURRENT_BINARY_DIR}/${case}.h5)
+  add_test(NAME scene_${case}_run
+           COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/${case}.toml --quiet --out ${out})
+  set_tests_properties(scene_${case}_run PROPERTIES FIXTURES_SETUP scene_${case})
+  add_test(NAME scene_${case}_check
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_validation_runs.py ${case} ${out})
+  set_tests_properties(scene_${case}_check PROPERTIES FIXTURES_REQUIRED scene_${case})
+endforeach()
+# The bed without cohesion runs (and, in-process, builds no JKR term: test_dynamics).
+add_test(NAME scene_paper_no_cohesion_run
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper_no_cohesion.toml --set run.periods=0.01 --quiet
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
