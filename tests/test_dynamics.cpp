@@ -251,3 +251,28 @@ TEST_CASE("a scene without cohesive particles builds no bond network and no JKR 
   REQUIRE(with_jkr.bonds()->event_count() == 1);
   CHECK(with_jkr.bonds()->events()[0].time_s == 0.0);
 }
+
+TEST_CASE("a bond's edge carries its formation time and the largest overlap it reached") {
+  // An undamped pair at 0.5 v_stick: it sticks and oscillates about the zero-load overlap;
+  // the largest overlap must equal the largest overlap seen in the trajectory.
+  Scene scene = empty_box();
+  add_cohesion(scene, JkrDamping::none);
+  const double c = 0.5 * scene.x_length_m;
+  const double half = 0.5 * (kDiameter + 1e-9);
+  scene.particles = {particle({c - half, c, c}, {1.3e-4, 0, 0}, 1), particle({c + half, c, c}, {-1.3e-4, 0, 0}, 1)};
+  System sys(scene);
+  VelocityVerlet verlet(paper_step());
+  double largest = 0.0;
+  for (int k = 0; k < 5000; ++k) {
+    verlet.step(sys);
+    largest = std::max(largest, kDiameter - centre_distance(sys));
+  }
+  const graph::Bond* bond = sys.bonds()->bond(0, 1);
+  REQUIRE(bond != nullptr);
+  CHECK(bond->formed_at_s > 0.0);
+  CHECK(bond->formed_at_s == sys.bonds()->events()[0].time_s);
+  // Same arithmetic on the same positions: equal to round-off of the distance (1e-18 m).
+  CHECK(std::abs(bond->max_overlap_m - largest) < 1e-18);
+  // Snapped in with its approach energy, the pair overshoots the zero-load overlap delta0.
+  CHECK(bond->max_overlap_m > 2.48386e-9);
+}

@@ -61,6 +61,7 @@ class HertzJkr {
  public:
   struct PairState {
     bool bonded = false;
+    double max_overlap_m = 0.0;  // largest overlap since the bond formed (loading history)
   };
   static constexpr bool emits_bond_events = true;
 

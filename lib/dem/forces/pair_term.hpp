@@ -3,6 +3,7 @@
 // written once, here, and compiled for each law: the law supplies the reach test, the
 // per-pair state it keeps (none for the linear law) and the normal force. Cohesive laws
 // also report bond transitions, which go to the bond network as events.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -80,8 +81,11 @@ class PairTerm final : public PairTermBase {
       if constexpr (Law::emits_bond_events) {
         for (std::size_t r = 0; r < list.row_count(); ++r) {
           const ParticleId id_i = particles.id[list.row_particle[r]];
-          for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k)
-            states_[k].bonded = bonds_->bonded(id_i, particles.id[list.neighbor[k] & kNeighborIndexMask]);
+          for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+            const graph::Bond* bond = bonds_->bond(id_i, particles.id[list.neighbor[k] & kNeighborIndexMask]);
+            states_[k].bonded = bond != nullptr;
+            states_[k].max_overlap_m = bond ? bond->max_overlap_m : 0.0;
+          }
         }
       }
     }
@@ -104,7 +108,16 @@ class PairTerm final : public PairTermBase {
       const double normal_velocity = dot(v[i] - v[j], n);
       const PairForce pf = law_.evaluate(state_of(k), overlap, normal_velocity);
       if constexpr (Law::emits_bond_events) {
-        if (pf.transition != BondTransition::none) record(particles, time_s, i, j, overlap, normal_velocity, pf.transition);
+        State& state = states_[k];
+        if (pf.transition != BondTransition::none) {
+          record(particles, time_s, i, j, overlap, normal_velocity, pf.transition);
+          state.max_overlap_m = std::max(0.0, overlap);
+        } else if (state.bonded && overlap > state.max_overlap_m) {
+          // The bond's loading history lives on its graph edge; the edge is touched only
+          // when a new maximum is reached.
+          state.max_overlap_m = overlap;
+          bonds_->note_overlap(particles.id[i], particles.id[j], overlap);
+        }
       }
       if (overlap > watch.worst_overlap_m) {
         watch.worst_overlap_m = overlap;
