@@ -402,10 +402,14 @@ TEST_CASE("--set errors name the key") {
       CHECK(e.reason().find("vibration.phi") != std::string::npos);
     }
   }
-  SUBCASE("multirate is not implemented yet") {
-    const auto e = error_of(kPairScene, {"integrator.kind=multirate"});
-    CHECK(e.key() == "integrator.kind");
-    CHECK(e.reason().find("not implemented yet") != std::string::npos);
+  SUBCASE("adaptive settings with the fixed step are refused") {
+    const auto e = error_of(kPairScene, {"integrator.tolerance=1e-6"});
+    CHECK(e.key() == "integrator.tolerance");
+    CHECK(e.reason().find("multirate") != std::string::npos);
+  }
+  SUBCASE("a tolerance out of range is refused") {
+    const auto e = error_of(kPairScene, {"integrator.kind=multirate", "integrator.tolerance=2"});
+    CHECK(e.key() == "integrator.tolerance");
   }
 }
 

@@ -17,6 +17,9 @@ std::unique_ptr<Integrator> make_integrator(const Scene& scene, const System& sy
   switch (scene.integrator) {
     case IntegratorKind::fixed:
       return std::make_unique<VelocityVerlet>(dt, system.time());
+    case IntegratorKind::multirate:
+    case IntegratorKind::hybrid:
+      break;  // being built (issue 3)
   }
   throw SceneError(scene.source_path, "integrator.kind", "unknown integrator");
 }

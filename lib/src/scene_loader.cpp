@@ -312,7 +312,8 @@ const Schema& scene_schema() {
              table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()}})},
             {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
             {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()}})}})},
-      {"integrator", table({{"kind", leaf()}, {"dt", leaf()}})},
+      {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
+                            {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
       {"run", table({{"periods", leaf()}, {"time", leaf()}})},
       {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}})},
@@ -1034,20 +1035,29 @@ Loaded build_scene(Value& root, Reporter& rep) {
   // [integrator]
   {
     const Node integrator = top.ensure_table("integrator");
-    const std::string kind = [&] {
-      const Value* x = integrator.find("kind");
-      if (x != nullptr && x->is_string() &&
-          (x->as_string().str == "multirate" || x->as_string().str == "hybrid")) {
-        integrator.fail("kind",
-                        fmt::format("{} is not implemented yet (reserved for a later issue); use \"fixed\"",
-                                    quoted_string(x->as_string().str)));
-      }
-      return choice(integrator, "kind", {"fixed"}, "fixed");
-    }();
-    (void)kind;
-    s.integrator = IntegratorKind::fixed;
+    const std::string kind = choice(integrator, "kind", {"fixed", "multirate", "hybrid"}, "fixed");
+    s.integrator = kind == "fixed" ? IntegratorKind::fixed
+                   : kind == "multirate" ? IntegratorKind::multirate
+                                         : IntegratorKind::hybrid;
     if (auto dt = opt_number(integrator, "dt", "s"))
       s.dt_s = positive(integrator, "dt", *dt, "time step in s");
+    if (s.integrator == IntegratorKind::fixed) {
+      // The adaptive settings mean nothing to the fixed step: refuse them, not ignore them.
+      for (const char* key : {"max_dt", "tolerance", "min_dt"})
+        if (integrator.find(key) != nullptr)
+          integrator.fail(key, "is a setting of the adaptive integrators (kind = \"multirate\" or \"hybrid\"), "
+                               "not of kind = \"fixed\"");
+    } else {
+      if (auto max_dt = opt_number(integrator, "max_dt", "s")) {
+        s.max_dt_s = positive(integrator, "max_dt", *max_dt, "time step in s");
+        if (s.dt_s && *s.max_dt_s < *s.dt_s)
+          integrator.fail("max_dt", fmt::format("must be at least integrator.dt = {}", num(*s.dt_s)));
+      }
+      s.tolerance = number_or(integrator, "tolerance", "", s.tolerance);
+      require(s.tolerance > 0.0 && s.tolerance < 1.0, integrator, "tolerance",
+              "a relative tolerance with 0 < tolerance < 1", s.tolerance);
+      s.min_dt_s = positive(integrator, "min_dt", number_or(integrator, "min_dt", "s", s.min_dt_s), "time step in s");
+    }
   }
 
   // [neighbor]

@@ -18,7 +18,7 @@ enum class JkrDamping { none, tsuji };
 // standard: E* = 1/((1-nu1^2)/E1 + (1-nu2^2)/E2); paper_text: E* = E/(1-nu^2) as the
 // paper's text writes it (equal materials only).
 enum class ModulusMixing { standard, paper_text };
-enum class IntegratorKind { fixed };
+enum class IntegratorKind { fixed, multirate, hybrid };
 
 struct Material {
   std::string name;
@@ -96,7 +96,11 @@ struct Scene {
 
   // [integrator]
   IntegratorKind integrator = IntegratorKind::fixed;
-  std::optional<double> dt_s;  // default: t_c/50 of the stiffest linear pair
+  std::optional<double> dt_s;      // fixed: the step; adaptive: the macro step near linear contacts.
+                                   // Default: t_c/50 of the stiffest linear pair
+  std::optional<double> max_dt_s;  // adaptive: the largest macro step (default: chosen by the integrator)
+  double tolerance = 1e-6;         // adaptive: local error target of the JKR sub-steps
+  double min_dt_s = 1e-15;         // adaptive: the step floor; reaching it stops the run
 
   // [neighbor]
   double skin_m = 0.0;  // default: 0.1 * smallest diameter
