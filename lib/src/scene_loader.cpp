@@ -311,7 +311,8 @@ const Schema& scene_schema() {
            {{"lattice",
              table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()}})},
             {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
-            {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()}})}})},
+            {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
+                                      {"prescribed", leaf()}})}})},
       {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
                             {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
@@ -1011,6 +1012,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
       p.position_m = req_vec3(entry, "position", "m");
       p.velocity_m_per_s = opt_vec3(entry, "velocity", "m/s").value_or(Vec3{});
       p.material = material_ref(entry, "material", s.materials);
+      p.prescribed = opt_bool(entry, "prescribed").value_or(false);
+      if (p.prescribed && s.gravity_m_per_s2)
+        entry.fail("prescribed", "a prescribed particle keeps its velocity, which gravity would change: "
+                                 "prescribed particles need a scene without [gravity]");
       check_particle(p, entry, "position", fmt::format("particle {}", s.particles.size()));
       s.particles.push_back(p);
     }

@@ -9,35 +9,12 @@
 
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/contact/pair_models.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/scene/scene_loader.hpp"
 
 namespace dem {
 
-namespace {
-
-double reduced(double a, double b) { return a * b / (a + b); }
-
-JkrRuptureAt rupture_of(RuptureCriterion c) {
-  return c == RuptureCriterion::force_minimum ? JkrRuptureAt::force_minimum : JkrRuptureAt::fixed_grip;
-}
-
-HertzJkrParams jkr_params(const Material& a, const Material& b, const JkrContactSettings& settings) {
-  HertzJkrParams p;
-  p.effective_modulus_pa = settings.modulus_mixing == ModulusMixing::standard
-                               ? mixed_modulus(a.youngs_modulus_pa, a.poisson_ratio, b.youngs_modulus_pa, b.poisson_ratio)
-                               : a.youngs_modulus_pa / (1.0 - a.poisson_ratio * a.poisson_ratio);
-  p.effective_radius_m = reduced(a.radius_m(), b.radius_m());
-  // Unequal cohesive materials: geometric mean of the surface energies (equal ones: gamma).
-  p.surface_energy_j_per_m2 = std::sqrt(a.surface_energy_j_per_m2 * b.surface_energy_j_per_m2);
-  p.contact_distance_m = a.radius_m() + b.radius_m();
-  p.reduced_mass_kg = reduced(a.mass_kg(), b.mass_kg());
-  p.rupture = rupture_of(settings.rupture);
-  p.damping_beta = settings.damping == JkrDamping::tsuji ? tsuji_beta_for_restitution(settings.restitution) : 0.0;
-  return p;
-}
-
-}  // namespace
 
 System::System(const Scene& scene) : scene_(scene) {
   const std::size_t n = scene.particles.size();
@@ -61,7 +38,7 @@ System::System(const Scene& scene) : scene_(scene) {
     particles_.material[i] = p.material;
     particles_.position[i] = p.position_m;
     particles_.velocity[i] = p.velocity_m_per_s;
-    particles_.inverse_mass[i] = 1.0 / mat.mass_kg();
+    particles_.inverse_mass[i] = inverse_mass(scene, p);
     particles_.radius[i] = mat.radius_m();
     ++count_of_material[p.material];
     if (mat.cohesive && scene.jkr) cohesive_particles_.push_back(static_cast<std::uint32_t>(i));
@@ -118,9 +95,9 @@ System::System(const Scene& scene) : scene_(scene) {
       config.class_of_materials[b * m + a] = c;
       const std::string name = ma.name + "-" + mb.name;
       const double contact_distance = ma.radius_m() + mb.radius_m();
-      const double m_star = reduced(ma.mass_kg(), mb.mass_kg());
-      if (ma.cohesive && mb.cohesive && scene.jkr) {
-        HertzJkr law(jkr_params(ma, mb, *scene.jkr));
+      const PairModel model = pair_model(scene, static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+      if (model.jkr) {
+        HertzJkr law(*model.jkr);
         // Bonded pairs interact down to the rupture overlap; the list must hold them.
         config.class_range_m.push_back(contact_distance - law.rupture_overlap() + law.touch_tolerance());
         if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap()))
@@ -130,13 +107,13 @@ System::System(const Scene& scene) : scene_(scene) {
         jkr_contact_time = std::min(jkr_contact_time, law.contact_time(reference_speed));
         pair_terms_.push_back(std::make_unique<PairTerm<HertzJkr>>("hertz_jkr " + name, law, bonds_.get()));
       } else {
-        const double k = scene.linear.stiffness_n_per_m;
-        const double gamma_n = linear_damping_for_restitution(scene.linear.restitution, m_star, k);
+        const LinearSpringDashpotParams& p = *model.linear;
         config.class_range_m.push_back(contact_distance);
-        pair_terms_.push_back(std::make_unique<PairTerm<LinearSpringDashpot>>(
-            "linear_spring_dashpot " + name, LinearSpringDashpot({k, gamma_n, contact_distance})));
-        shortest_contact_time_s_ = std::min(shortest_contact_time_s_, linear_contact_time(k, gamma_n, m_star));
-        stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(m_star / k));
+        pair_terms_.push_back(
+            std::make_unique<PairTerm<LinearSpringDashpot>>("linear_spring_dashpot " + name, LinearSpringDashpot(p)));
+        shortest_contact_time_s_ = std::min(
+            shortest_contact_time_s_, linear_contact_time(p.stiffness_n_per_m, p.damping_kg_per_s, model.reduced_mass_kg));
+        stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(model.reduced_mass_kg / p.stiffness_n_per_m));
       }
       class_overlap_limit_m_.push_back(kOverlapLimitFraction * contact_distance);
     }
@@ -149,8 +126,9 @@ System::System(const Scene& scene) : scene_(scene) {
       motion = {scene.vibration->offset_m, scene.vibration->amplitude_m, scene.vibration->frequency_hz,
                 scene.vibration->phase_rad};
     }
-    const double k_wall = scene.bottom_wall->stiffness_n_per_m;
-    bottom_wall_.emplace(motion, LinearSpringDashpot({k_wall, 0.0, 0.0}));
+    const LinearSpringDashpot wall_law = *bottom_wall_law(scene);
+    const double k_wall = wall_law.params().stiffness_n_per_m;
+    bottom_wall_.emplace(motion, wall_law);
     for (std::size_t a = 0; a < m; ++a) {
       if (count_of_material[a] == 0) continue;
       const double mass = scene.materials[a].mass_kg();

@@ -70,6 +70,7 @@ struct ParticleSpec {
   Vec3 position_m;
   Vec3 velocity_m_per_s;
   std::uint32_t material = 0;  // index into Scene::materials
+  bool prescribed = false;     // moves at its initial velocity whatever the forces (infinite mass)
 };
 
 struct Scene {
