@@ -164,17 +164,24 @@ class HertzJkr {
   PairForce evaluate(PairState& state, double overlap_m, double normal_velocity_m_per_s) const {
     BondTransition transition = BondTransition::none;
     if (!state.bonded) {
-      if (overlap_m < -touch_tolerance_m_) return {0.0, BondTransition::none};
+      if (!touches(overlap_m)) return {0.0, BondTransition::none};
       state.bonded = true;
       transition = BondTransition::formed;
     } else if (overlap_m < rupture_overlap_m_) {
       state.bonded = false;
       return {0.0, BondTransition::ruptured};
     }
-    const double a = contact_radius(overlap_m);
-    const double damping = damping_factor_ * std::sqrt(a);
-    return {elastic_force_at_radius(a) - damping * normal_velocity_m_per_s, transition};
+    return {bonded_force(overlap_m, normal_velocity_m_per_s), transition};
   }
+
+  // The force of a bonded pair (elastic plus damping), without touching any state: for
+  // integrators that locate the bond events themselves.
+  double bonded_force(double overlap_m, double normal_velocity_m_per_s) const {
+    const double a = contact_radius(overlap_m);
+    return elastic_force_at_radius(a) - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s;
+  }
+  // Would an unbonded pair at this overlap form a bond (touch)?
+  bool touches(double overlap_m) const { return overlap_m >= -touch_tolerance_m_; }
 
  private:
   double overlap_at(double alpha) const { return overlap_scale_m_ * (alpha * alpha - 2.0 * std::sqrt(alpha)); }
