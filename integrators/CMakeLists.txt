@@ -1,6 +1,8 @@
 add_library(dem_integrators
   src/velocity_verlet.cpp
   src/make_integrator.cpp
+  src/jkr_substepper.cpp
+  src/multirate.cpp
 )
 add_library(dem::integrators ALIAS dem_integrators)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -12,6 +12,7 @@ endfunction()
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
 dem_add_test(test_contact_laws test_main.cpp test_contact_laws.cpp)
 dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
+dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.cpp)
 dem_add_test(test_scene test_main.cpp test_scene.cpp)
 dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 target_link_libraries(test_run_writer PRIVATE HDF5::HDF5)  # reads the files back through the C API

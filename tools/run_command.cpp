@@ -119,11 +119,9 @@ int run_command(const RunRequest& request) {
     take_sample();
     // Advance in chunks of about 2e6 particle-steps (tens of ms) so the progress line moves.
     const std::uint64_t chunk = std::max<std::uint64_t>(1, 2'000'000 / system->particles().size());
-    const double last_step_start = end_time - 0.5 * integrator->next_step_size();
-    while (system->time() < last_step_start) {
-      const double next_sample_time = static_cast<double>(samples_taken) * sample_interval - 1e-9 * sample_interval;
-      integrator->advance_to(*system, std::min(next_sample_time, last_step_start), chunk);
-      if (system->time() >= next_sample_time) take_sample();
+    while (integrator->advance_to(*system, std::min(static_cast<double>(samples_taken) * sample_interval, end_time),
+                                  chunk) > 0) {
+      if (system->time() >= static_cast<double>(samples_taken) * sample_interval * (1.0 - 1e-12)) take_sample();
       progress.update([&] {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
         const double done = system->time() / end_time;

@@ -1,12 +1,13 @@
 #include <fmt/format.h>
 
 #include "dem/integrators/integrator.hpp"
+#include "dem/integrators/multirate.hpp"
 #include "dem/integrators/velocity_verlet.hpp"
 #include "dem/scene/scene_loader.hpp"
 
 namespace dem {
 
-std::unique_ptr<Integrator> make_integrator(const Scene& scene, const System& system) {
+std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system) {
   const double dt = scene.dt_s.value_or(system.default_time_step());
   if (!(dt < system.stability_limit())) {
     throw SceneError(scene.source_path, "integrator.dt",
@@ -17,7 +18,17 @@ std::unique_ptr<Integrator> make_integrator(const Scene& scene, const System& sy
   switch (scene.integrator) {
     case IntegratorKind::fixed:
       return std::make_unique<VelocityVerlet>(dt, system.time());
-    case IntegratorKind::multirate:
+    case IntegratorKind::multirate: {
+      MultirateSettings settings;
+      settings.base_step_s = dt;
+      // Default ceiling: 100 base steps (the free-flight prediction and the skin usually
+      // bound the step first).
+      settings.max_step_s = scene.max_dt_s.value_or(100.0 * dt);
+      settings.substeps.tolerance = scene.tolerance;
+      settings.substeps.min_step_s = scene.min_dt_s;
+      settings.substeps.max_step_s = settings.max_step_s;
+      return std::make_unique<Multirate>(system, settings);
+    }
     case IntegratorKind::hybrid:
       break;  // being built (issue 3)
   }

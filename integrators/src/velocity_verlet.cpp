@@ -6,7 +6,7 @@ namespace dem {
 
 std::uint64_t Integrator::advance_to(System& system, double t_target, std::uint64_t max_steps) {
   std::uint64_t steps = 0;
-  while (steps < max_steps && system.time() < t_target) {
+  while (steps < max_steps && system.time() < t_target - 1e-6 * next_step_size()) {
     step(system);
     ++steps;
   }
@@ -19,8 +19,8 @@ std::uint64_t VelocityVerlet::advance_to(System& system, double t_target, std::u
   const double h = step_s_;
   std::uint64_t steps = 0;
   double opening_kick = 0.5 * h;  // the first step of the block opens with a half kick
-  while (steps < max_steps && system.time() < t_target) {
-    system.kick_drift(opening_kick, h);
+  while (steps < max_steps && system.time() < t_target - 1e-6 * h) {
+    system.finish_drift(system.kick_drift(opening_kick, h));
     ++stats_.macro_steps;
     system.set_time(start_time_s_ + static_cast<double>(stats_.macro_steps) * h);
     system.compute_forces();

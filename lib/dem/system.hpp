@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "dem/contact/hertz_jkr.hpp"
 #include "dem/forces/pair_term.hpp"
 #include "dem/forces/walls.hpp"
 #include "dem/graph/bond_network.hpp"
@@ -42,20 +43,40 @@ class System {
   // rebuild the neighbour lists and recompute the forces. Bond states are kept as they are.
   void set_particle_state(const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities, double time_s);
 
-  // Recompute forces at the current state and time (records bond events at this time).
-  void compute_forces();
+  // Which force terms an evaluation includes: all of them, or all but the cohesive (JKR)
+  // pair terms, for integrators that integrate those themselves (multirate sub-stepping).
+  enum class Forces { all, without_cohesive };
+
+  // Recompute forces at the current state and time. With Forces::all the cohesive terms
+  // detect bond transitions at this time and record them.
+  void compute_forces(Forces which = Forces::all);
 
   // The two halves of a velocity-Verlet step, over all particles:
   //   kick:        v += h (F/m + g)
-  //   kick_drift:  v += h_kick (F/m + g); x += h_drift v; then reflective walls and a
-  //                neighbour rebuild if one is due (throws NumericalError on non-finite state).
+  //   kick_drift:  v += h_kick (F/m + g); x += h_drift v; returns whether a neighbour
+  //                rebuild is due (a displacement beyond skin/2, or a non-finite one).
   // kick_drift fuses the kick, the drift, the rebuild check and the clearing of the forces
   // for the next compute_forces() into one pass over the particles: the step is limited by
-  // memory traffic on large beds. After kick_drift, call compute_forces() before reading F.
+  // memory traffic on large beds. Then call finish_drift(), then compute_forces().
   void kick(double h_s);
-  void kick_drift(double h_kick_s, double h_drift_s);
-  // After positions were moved by other means: reflective walls, then a rebuild if due.
-  void after_drift();
+  bool kick_drift(double h_kick_s, double h_drift_s);
+  // After the positions moved: reflective walls, then a neighbour rebuild if `rebuild_due`
+  // or if a check of all displacements finds one due (pass false after kick_drift only when
+  // kick_drift returned false and nothing else moved the particles; pass true to force the
+  // full check). Throws NumericalError on non-finite state.
+  void finish_drift(bool rebuild_due);
+  // finish_drift with the full displacement check: after positions were moved by other means.
+  void after_drift() { finish_drift(neighbors_.needs_rebuild(particles_)); }
+  // True if particle i moved beyond skin/2 since the last rebuild.
+  bool displaced_beyond_skin(std::size_t i) const {
+    return !(norm_squared(particles_.position[i] - neighbors_.reference_positions()[i]) <=
+             neighbors_.rebuild_displacement_squared());
+  }
+
+  // The cohesive pair terms (JKR), for integrators that sub-step them.
+  std::vector<PairTerm<HertzJkr>*> cohesive_terms() const;
+  // Whether the last compute_forces() saw any linear contact (pair or wall) with overlap > 0.
+  bool linear_contacts_active() const { return linear_contacts_active_; }
 
   // Bond network of the cohesive particles; nullptr when the scene has no cohesion.
   graph::BondNetwork* bonds() { return bonds_.get(); }
@@ -109,6 +130,7 @@ class System {
   double speed_limit_m_per_s_ = 0.0;
   std::uint64_t force_evaluations_ = 0;
   bool forces_cleared_ = false;  // kick_drift zeroed the forces already
+  bool linear_contacts_active_ = true;
 };
 
 }  // namespace dem

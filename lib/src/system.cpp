@@ -186,15 +186,19 @@ void System::set_particle_state(const std::vector<Vec3>& positions, const std::v
   compute_forces();
 }
 
-void System::compute_forces() {
+void System::compute_forces(Forces which) {
   if (!forces_cleared_) std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
   forces_cleared_ = false;
+  bool linear_contact = false;
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
+    PairTermBase& term = *pair_terms_[c];
+    if (which == Forces::without_cohesive && term.cohesive()) continue;
     OverlapWatch watch;
     watch.limit_m = class_overlap_limit_m_[c];
-    pair_terms_[c]->accumulate(particles_, neighbors_.images(), time_s_, watch);
+    term.accumulate(particles_, neighbors_.images(), time_s_, watch);
     if (watch.worst_overlap_m > watch.limit_m)
       report_overlap(watch.i, watch.j, watch.worst_overlap_m, watch.limit_m / kOverlapLimitFraction);
+    if (!term.cohesive() && watch.worst_overlap_m > 0.0) linear_contact = true;
   }
   if (bottom_wall_) {
     bottom_wall_->accumulate(particles_, time_s_);
@@ -207,7 +211,9 @@ void System::compute_forces() {
                                        time_s_),
                            time_s_);
     }
+    if (bottom_wall_->worst_overlap() > 0.0) linear_contact = true;
   }
+  linear_contacts_active_ = linear_contact;
   ++force_evaluations_;
 }
 
@@ -263,21 +269,27 @@ void System::kick(double h_s) {
     kick_particles<false>(particles_, h_s, {});
 }
 
-void System::kick_drift(double h_kick_s, double h_drift_s) {
+bool System::kick_drift(double h_kick_s, double h_drift_s) {
   const Vec3* reference = neighbors_.reference_positions().data();
   const double limit = neighbors_.rebuild_displacement_squared();
   const bool rebuild_due =
       gravity_ ? kick_drift_particles<true>(particles_, h_kick_s, h_drift_s, *gravity_, reference, limit)
                : kick_drift_particles<false>(particles_, h_kick_s, h_drift_s, {}, reference, limit);
   forces_cleared_ = true;
+  return rebuild_due;
+}
+
+void System::finish_drift(bool rebuild_due) {
   // A reflection moves a particle back by at most its overshoot; recheck only then.
   const bool reflected = top_wall_ && top_wall_->reflect(particles_);
   if (rebuild_due || (reflected && neighbors_.needs_rebuild(particles_))) rebuild_neighbors();
 }
 
-void System::after_drift() {
-  if (top_wall_) top_wall_->reflect(particles_);
-  if (neighbors_.needs_rebuild(particles_)) rebuild_neighbors();
+std::vector<PairTerm<HertzJkr>*> System::cohesive_terms() const {
+  std::vector<PairTerm<HertzJkr>*> terms;
+  for (const auto& term : pair_terms_)
+    if (term->cohesive()) terms.push_back(static_cast<PairTerm<HertzJkr>*>(term.get()));
+  return terms;
 }
 
 void System::check_speeds() const {

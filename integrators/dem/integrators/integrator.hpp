@@ -26,10 +26,11 @@ class Integrator {
   // Advance the system by one macro step; returns the step taken (s). The system's
   // forces are consistent with its state on entry and on return.
   virtual double step(System& system) = 0;
-  // Advance by whole macro steps until the system's time reaches t_target (the last step
-  // may end beyond it), doing at most max_steps; returns the steps taken. Integrators may
-  // do this faster than repeated step() calls (velocity Verlet merges the half kicks of
-  // consecutive steps); the result is the same trajectory.
+  // Advance until the system's time reaches t_target, doing at most max_steps; returns the
+  // steps taken. A fixed step takes whole steps (the last one ends at or just past the
+  // target, within a round-off allowance of 1e-6 step); an adaptive integrator shortens its
+  // last step to land on the target. Integrators may do this faster than repeated step()
+  // calls (velocity Verlet merges the half kicks of consecutive steps).
   virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps);
   // The step the integrator would take next (s).
   virtual double next_step_size() const = 0;
@@ -41,6 +42,7 @@ class Integrator {
 
 // The integrator the scene asks for. Throws SceneError (key integrator.dt) when the
 // requested step is above the stability limit of the stiffest linear contact.
-std::unique_ptr<Integrator> make_integrator(const Scene& scene, const System& system);
+// The adaptive integrators may recompute the system's forces (they keep only the slow ones).
+std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system);
 
 }  // namespace dem

@@ -33,6 +33,8 @@ class PairTermBase {
   virtual void attach(const PairList& list, const ParticleArrays& particles) = 0;
   virtual void accumulate(ParticleArrays& particles, const PeriodicImages& images, double time_s,
                           OverlapWatch& watch) = 0;
+  virtual const PairList* pair_list() const = 0;
+  virtual double contact_distance() const = 0;
   // Pairs in contact now (overlap > 0, or bonded).
   virtual std::size_t count_contacts(const ParticleArrays& particles, const PeriodicImages& images) const = 0;
 };
@@ -73,6 +75,12 @@ class PairTerm final : public PairTermBase {
   bool cohesive() const override { return Law::emits_bond_events; }
   const Law& law() const { return law_; }
   const PairList* list() const { return list_; }
+  const PairList* pair_list() const override { return list_; }
+  double contact_distance() const override { return law_.contact_distance(); }
+  // Per-pair state, parallel to list()->neighbor: for integrators that evaluate this law
+  // themselves (they must keep it consistent with the bond network).
+  std::vector<State>& pair_states() { return states_; }
+  graph::BondNetwork* bonds() const { return bonds_; }
 
   void attach(const PairList& list, const ParticleArrays& particles) override {
     list_ = &list;

@@ -1,0 +1,90 @@
+#pragma once
+// The fast part of the multirate scheme: the cohesive (JKR) pairs integrated alone over
+// one macro interval [t0, t0 + H], in adaptive velocity-Verlet sub-steps, with touch and
+// rupture located as events.
+//
+// Within a sub-step of length h from (x, v, a) the positions follow the polynomial
+// x(s) = x + s v + (s^2/2) a, s in [0, h]: exactly the positions a Verlet step of length s
+// reaches. An event (touch: overlap reaches -touch_tolerance; rupture: overlap falls below
+// the rupture overlap) is a root of overlap(s) - overlap_event on that polynomial, located
+// by bracketed root finding to a bracket of 1e-21 s (a few units of round-off of the
+// sub-step) and the sub-step is cut there, since the force jumps at both events.
+//
+// Sub-step size: each trial step is judged by two criteria, normalised so that <= 1 passes:
+//   local error    (h^2/6) |a(t+h) - a(t)| <= tolerance * L   (Verlet's position error h^3 j/6,
+//                                                              the jerk j from the two accelerations)
+//   resolution     |overlap change| <= L / 4 over the sub-step (no event can hide inside one)
+// with L = zero-load overlap - rupture overlap, the JKR range (3.47e-9 m for the paper).
+// The StepSizeController accepts or rejects and proposes the next sub-step.
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "dem/contact/hertz_jkr.hpp"
+#include "dem/integrators/step_size_controller.hpp"
+#include "dem/system.hpp"
+
+namespace dem {
+
+struct JkrSubstepperSettings {
+  double tolerance = 1e-6;     // local error target, relative to the JKR range
+  double min_step_s = 1e-15;   // step floor: a sub-step that would have to be smaller stops the run
+  double max_step_s = 1.0;
+};
+
+struct JkrSubstepperStats {
+  std::uint64_t intervals = 0;           // macro intervals with at least one active JKR pair
+  std::uint64_t substeps = 0;            // accepted sub-steps
+  std::uint64_t rejected = 0;            // rejected trial sub-steps
+  std::uint64_t events = 0;              // located touch and rupture events
+  std::uint64_t particle_substeps = 0;   // particles advanced, summed over accepted sub-steps
+};
+
+class JkrSubstepper {
+ public:
+  explicit JkrSubstepper(JkrSubstepperSettings settings);
+
+  // Advances the cohesive particles from their positions at t0 over [t0, t0 + H]: those in
+  // an active JKR pair (bonded, or unbonded and able to touch within H) under the JKR forces
+  // alone, the others by drifting. Records bond events in the system's bond network and
+  // keeps the JKR terms' pair states consistent with it.
+  void integrate(System& system, double t0_s, double interval_s);
+
+  const JkrSubstepperStats& stats() const { return stats_; }
+  const JkrSubstepperSettings& settings() const { return settings_; }
+
+ private:
+  struct ActivePair {
+    PairTerm<HertzJkr>* term;
+    std::uint32_t k;       // index into the term's list and states
+    std::uint32_t slot_i;  // indices into the slot arrays
+    std::uint32_t slot_j;
+    Vec3 image;            // periodic shift of j
+  };
+  enum class EventKind : unsigned char { none, touch, rupture };
+
+  void collect_active_pairs(System& system, double interval_s);
+  void accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a) const;
+  double overlap(const ActivePair& p, const std::vector<Vec3>& x) const;
+  double normal_velocity(const ActivePair& p, const std::vector<Vec3>& x, const std::vector<Vec3>& v) const;
+  EventKind event_between(const ActivePair& p, double overlap_before, double overlap_after) const;
+  double locate_event(const ActivePair& p, EventKind kind, double h) const;
+
+  JkrSubstepperSettings settings_;
+  StepSizeController controller_;
+  JkrSubstepperStats stats_;
+  double step_s_ = 0.0;  // next sub-step, carried across intervals (0: not yet known)
+
+  // Working data of one interval, by slot (one slot per moved particle).
+  std::vector<std::uint32_t> moved_;        // particle index of each slot
+  std::vector<std::int32_t> slot_of_;       // slot of each particle index, or -1
+  std::vector<double> inverse_mass_;
+  std::vector<Vec3> x_, v_, a_, x_trial_, v_half_, a_trial_;
+  std::vector<ActivePair> pairs_;
+  std::vector<double> overlap_now_, overlap_trial_;
+  std::vector<std::pair<std::size_t, double>> located_;  // (pair, event time in the step)
+  std::vector<std::size_t> event_pairs_;
+  double jkr_range_m_ = 0.0;
+};
+
+}  // namespace dem

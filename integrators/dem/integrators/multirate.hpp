@@ -1,0 +1,59 @@
+#pragma once
+// Adaptive multirate stepping (integrator.kind = "multirate"): impulse multiple time
+// stepping (r-RESPA; Tuckerman, Berne & Martyna 1992) with a velocity-Verlet macro step.
+//
+//   slow forces  gravity, the wall, every linear contact: half kicks at the macro step H
+//   fast forces  the JKR pairs of the agglomerate: integrated alone between the half kicks
+//                by the JkrSubstepper (adaptive sub-steps, touch and rupture located)
+//
+// One macro step: v += (H/2)(F_slow/m + g) for all particles; the cohesive particles move
+// under the JKR forces over [t, t + H] (sub-stepped), every other particle drifts
+// x += H v; F_slow at the new positions; v += (H/2)(F_slow/m + g). Consecutive half kicks
+// are merged as in velocity Verlet.
+//
+// Macro step: the base step (integrator.dt, default t_c/50) while any linear contact is
+// active; when none is, the step grows up to integrator.max_dt but stays below half the
+// predicted time of the first possible linear contact (gap / relative speed, pairs and
+// wall) and below a quarter skin per step for the fastest particle, so the base step is
+// back before a contact starts. The base step is within the Verlet stability bound of the
+// linear contacts (make_integrator refuses one that is not).
+#include <vector>
+
+#include "dem/integrators/integrator.hpp"
+#include "dem/integrators/jkr_substepper.hpp"
+
+namespace dem {
+
+struct MultirateSettings {
+  double base_step_s = 0.0;
+  double max_step_s = 0.0;
+  JkrSubstepperSettings substeps;
+};
+
+class Multirate : public Integrator {
+ public:
+  // Replaces the system's forces by the slow forces (the cohesive terms are integrated here).
+  Multirate(System& system, MultirateSettings settings);
+  std::string kind() const override { return "multirate"; }
+  double step(System& system) override;
+  std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
+  double next_step_size() const override { return next_step_s_; }
+
+  const MultirateSettings& settings() const { return settings_; }
+  const JkrSubstepperStats& substep_stats() const { return substepper_.stats(); }
+  std::uint64_t grown_steps() const { return grown_steps_; }  // macro steps above the base step
+
+ protected:
+  // The macro step to take from the system's current state.
+  double choose_macro_step(const System& system) const;
+  // One macro step of length h with opening kick `opening_kick`, forces recomputed at the end.
+  void macro_step(System& system, double opening_kick, double h);
+
+  MultirateSettings settings_;
+  JkrSubstepper substepper_;
+  std::vector<Vec3> cohesive_start_;
+  double next_step_s_ = 0.0;
+  std::uint64_t grown_steps_ = 0;
+};
+
+}  // namespace dem

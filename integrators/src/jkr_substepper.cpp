@@ -1,0 +1,317 @@
+#include "dem/integrators/jkr_substepper.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include <limits>
+
+#include "dem/numerical_error.hpp"
+
+namespace dem {
+
+namespace {
+
+// Bracket width at which an event time counts as located: 1e-21 s, or a few units of
+// round-off of the sub-step when that is larger.
+double event_bracket(double h) { return std::max(1e-21, 8.0 * std::numeric_limits<double>::epsilon() * h); }
+
+}  // namespace
+
+JkrSubstepper::JkrSubstepper(JkrSubstepperSettings settings)
+    : settings_(settings),
+      controller_(StepSizeControllerSettings{2.0, 0.9, 0.2, 4.0, settings.min_step_s, settings.max_step_s}) {}
+
+double JkrSubstepper::overlap(const ActivePair& p, const std::vector<Vec3>& x) const {
+  const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
+  return p.term->law().contact_distance() - norm(d);
+}
+
+double JkrSubstepper::normal_velocity(const ActivePair& p, const std::vector<Vec3>& x,
+                                      const std::vector<Vec3>& v) const {
+  const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
+  return dot(v[p.slot_i] - v[p.slot_j], d * (1.0 / norm(d)));
+}
+
+void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
+  const ParticleArrays& particles = system.particles();
+  for (const std::uint32_t i : moved_) slot_of_[i] = -1;
+  slot_of_.resize(particles.size(), -1);
+  moved_.clear();
+  pairs_.clear();
+  jkr_range_m_ = std::numeric_limits<double>::infinity();
+  auto slot = [&](std::uint32_t i) {
+    if (slot_of_[i] < 0) {
+      slot_of_[i] = static_cast<std::int32_t>(moved_.size());
+      moved_.push_back(i);
+    }
+    return static_cast<std::uint32_t>(slot_of_[i]);
+  };
+  for (PairTerm<HertzJkr>* term : system.cohesive_terms()) {
+    const HertzJkr& law = term->law();
+    const double range = law.zero_load_overlap() - law.rupture_overlap();
+    jkr_range_m_ = std::min(jkr_range_m_, range);
+    const PairList& list = *term->list();
+    const auto& states = term->pair_states();
+    for (std::size_t r = 0; r < list.row_count(); ++r) {
+      const std::uint32_t i = list.row_particle[r];
+      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+        const std::uint32_t code = list.neighbor[k];
+        const std::uint32_t j = code & kNeighborIndexMask;
+        const Vec3 image = system.images().shift[code >> kNeighborIndexBits];
+        bool active = states[k].bonded;
+        if (!active) {
+          // Able to touch within the interval: the gap closes at most at the relative speed
+          // (the JKR accelerations change it by far less than the range L over one macro
+          // step: F_c/m * H^2 ~ 1e-13 m), with the range as margin.
+          const double gap = norm(particles.position[i] - (particles.position[j] + image)) -
+                             law.contact_distance() - law.touch_tolerance();
+          const double closing = norm(particles.velocity[i] - particles.velocity[j]);
+          active = gap <= 2.0 * closing * interval_s + range;
+        }
+        if (active) pairs_.push_back({term, k, slot(i), slot(j), image});
+      }
+    }
+  }
+}
+
+void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v,
+                                  std::vector<Vec3>& a) const {
+  std::fill(a.begin(), a.end(), Vec3{});
+  for (const ActivePair& p : pairs_) {
+    if (!p.term->pair_states()[p.k].bonded) continue;
+    const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
+    const double r = norm(d);
+    const Vec3 n = d * (1.0 / r);
+    const HertzJkr& law = p.term->law();
+    const double overlap_m = law.contact_distance() - r;
+    const double force = law.bonded_force(overlap_m, dot(v[p.slot_i] - v[p.slot_j], n));
+    a[p.slot_i] += n * (force * inverse_mass_[p.slot_i]);
+    a[p.slot_j] -= n * (force * inverse_mass_[p.slot_j]);
+  }
+}
+
+JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, double overlap_before,
+                                                      double overlap_after) const {
+  const HertzJkr& law = p.term->law();
+  if (p.term->pair_states()[p.k].bonded)
+    return overlap_before >= law.rupture_overlap() && overlap_after < law.rupture_overlap() ? EventKind::rupture
+                                                                                              : EventKind::none;
+  return !law.touches(overlap_before) && law.touches(overlap_after) ? EventKind::touch : EventKind::none;
+}
+
+// The event time within a sub-step of length h: the root of overlap(s) - overlap_event on
+// the sub-step's position polynomial, by the Illinois variant of regula falsi (bracketed,
+// superlinear) down to event_bracket(h). Returns the bracket end past the event.
+double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h) const {
+  const HertzJkr& law = p.term->law();
+  const double target = kind == EventKind::touch ? -law.touch_tolerance() : law.rupture_overlap();
+  const Vec3 xi = x_[p.slot_i], xj = x_[p.slot_j] + p.image;
+  const Vec3 vi = v_[p.slot_i], vj = v_[p.slot_j];
+  const Vec3 ai = a_[p.slot_i], aj = a_[p.slot_j];
+  const double contact_distance = law.contact_distance();
+  auto g = [&](double s) {
+    const Vec3 d = (xi + vi * s + ai * (0.5 * s * s)) - (xj + vj * s + aj * (0.5 * s * s));
+    return (contact_distance - norm(d)) - target;
+  };
+  // Orient so that the event has happened where sign * g is past zero: touch is
+  // overlap >= target (g >= 0), rupture is overlap < target (-g > 0).
+  const double sign = kind == EventKind::touch ? 1.0 : -1.0;
+  auto is_after = [&](double oriented) { return kind == EventKind::touch ? oriented >= 0.0 : oriented > 0.0; };
+  double lo = 0.0, hi = h;
+  double g_lo = sign * g(lo), g_hi = sign * g(hi);
+  if (is_after(g_lo)) return 0.0;
+  int side = 0;
+  for (int iteration = 0; iteration < 200 && hi - lo > event_bracket(h); ++iteration) {
+    double s = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+    if (!(s > lo && s < hi)) s = 0.5 * (lo + hi);
+    const double g_s = sign * g(s);
+    if (is_after(g_s)) {
+      hi = s;
+      g_hi = g_s;
+      if (side == 1) g_lo *= 0.5;  // Illinois: halve the weight of the end that stayed
+      side = 1;
+    } else {
+      lo = s;
+      g_lo = g_s;
+      if (side == -1) g_hi *= 0.5;
+      side = -1;
+    }
+  }
+  return hi;
+}
+
+void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
+  ParticleArrays& particles = system.particles();
+  collect_active_pairs(system, interval_s);
+  graph::BondNetwork& bonds = *system.bonds();
+
+  // Cohesive particles in no active pair drift (no JKR force acts on them).
+  for (const std::uint32_t i : system.cohesive_particles())
+    if (slot_of_[i] < 0) particles.position[i] += particles.velocity[i] * interval_s;
+  if (pairs_.empty()) return;
+  ++stats_.intervals;
+
+  const std::size_t slots = moved_.size();
+  x_.resize(slots);
+  v_.resize(slots);
+  a_.resize(slots);
+  x_trial_.resize(slots);
+  v_half_.resize(slots);
+  a_trial_.resize(slots);
+  inverse_mass_.resize(slots);
+  for (std::size_t s = 0; s < slots; ++s) {
+    x_[s] = particles.position[moved_[s]];
+    v_[s] = particles.velocity[moved_[s]];
+    inverse_mass_[s] = particles.inverse_mass[moved_[s]];
+  }
+  overlap_now_.resize(pairs_.size());
+  overlap_trial_.resize(pairs_.size());
+  for (std::size_t q = 0; q < pairs_.size(); ++q) overlap_now_[q] = overlap(pairs_[q], x_);
+
+  // Apply the bond transitions that hold at time t (state conditions, not crossings).
+  auto record = [&](const ActivePair& p, double t, graph::BondEventKind kind) {
+    auto& state = p.term->pair_states()[p.k];
+    graph::BondEvent e;
+    e.time_s = t;
+    e.i = particles.id[moved_[p.slot_i]];
+    e.j = particles.id[moved_[p.slot_j]];
+    e.kind = kind;
+    e.overlap_m = overlap(p, x_);
+    e.normal_velocity_m_per_s = normal_velocity(p, x_, v_);
+    state.bonded = kind == graph::BondEventKind::formed;
+    state.max_overlap_m = std::max(0.0, e.overlap_m);
+    bonds.record(e);
+    ++stats_.events;
+  };
+  auto apply_state_conditions = [&](double t) {
+    bool changed = false;
+    for (std::size_t q = 0; q < pairs_.size(); ++q) {
+      const ActivePair& p = pairs_[q];
+      const HertzJkr& law = p.term->law();
+      const bool bonded = p.term->pair_states()[p.k].bonded;
+      if (!bonded && law.touches(overlap_now_[q])) {
+        record(p, t, graph::BondEventKind::formed);
+        changed = true;
+      } else if (bonded && overlap_now_[q] < law.rupture_overlap()) {
+        record(p, t, graph::BondEventKind::ruptured);
+        changed = true;
+      }
+    }
+    return changed;
+  };
+  apply_state_conditions(t0_s);
+  accelerations(x_, v_, a_);
+
+  const double range = jkr_range_m_;
+  const double error_scale = settings_.tolerance * range;
+  if (step_s_ <= 0.0) step_s_ = std::min(interval_s, 1e-9);  // the controller corrects it at once
+  double t = 0.0;
+  std::vector<std::size_t>& event_pairs = event_pairs_;
+  while (interval_s - t > 0.0) {
+    double h = std::min(step_s_, interval_s - t);
+    if (interval_s - t - h < 1e-6 * h) h = interval_s - t;  // no sliver at the end of the interval
+
+    auto trial = [&](double step) {
+      for (std::size_t s = 0; s < slots; ++s) {
+        v_half_[s] = v_[s] + a_[s] * (0.5 * step);
+        x_trial_[s] = x_[s] + v_half_[s] * step;
+      }
+      for (std::size_t q = 0; q < pairs_.size(); ++q) overlap_trial_[q] = overlap(pairs_[q], x_trial_);
+    };
+    trial(h);
+
+    // The earliest event in the trial step, located, cuts the step.
+    event_pairs.clear();
+    double event_step = h;
+    located_.clear();
+    for (std::size_t q = 0; q < pairs_.size(); ++q) {
+      const EventKind kind = event_between(pairs_[q], overlap_now_[q], overlap_trial_[q]);
+      if (kind == EventKind::none) continue;
+      const double s = locate_event(pairs_[q], kind, h);
+      located_.emplace_back(q, s);
+      event_step = std::min(event_step, s);
+    }
+    const bool cut = !located_.empty();
+    if (cut) {
+      for (const auto& [q, s] : located_)
+        if (s <= event_step + event_bracket(h)) event_pairs.push_back(q);
+      h = event_step;
+      trial(h);
+    }
+
+    accelerations(x_trial_, v_half_, a_trial_);
+    double local_error = 0.0;
+    for (std::size_t s = 0; s < slots; ++s)
+      local_error = std::max(local_error, norm(a_trial_[s] - a_[s]));
+    local_error *= h * h / 6.0 / error_scale;
+    double resolution = 0.0;
+    for (std::size_t q = 0; q < pairs_.size(); ++q)
+      resolution = std::max(resolution, std::abs(overlap_trial_[q] - overlap_now_[q]) / (0.25 * range));
+    const double error_norm = std::max(local_error, resolution * resolution * resolution);
+
+    if (!StepSizeController::accept(error_norm)) {
+      ++stats_.rejected;
+      if (controller_.at_floor(h)) {
+        std::size_t worst = 0;
+        for (std::size_t q = 1; q < pairs_.size(); ++q)
+          if (std::abs(overlap_trial_[q] - overlap_now_[q]) > std::abs(overlap_trial_[worst] - overlap_now_[worst]))
+            worst = q;
+        const ActivePair& p = pairs_[worst];
+        throw NumericalError(fmt::format("step floor reached: the JKR sub-step of particles {} and {} would have to "
+                                         "be below integrator.min_dt = {:.3g} s at t = {:.12g} s (error norm {:.3g})",
+                                         particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]],
+                                         settings_.min_step_s, t0_s + t, error_norm),
+                             t0_s + t);
+      }
+      step_s_ = controller_.propose(h, error_norm);
+      continue;
+    }
+
+    // Accept.
+    for (std::size_t s = 0; s < slots; ++s) {
+      x_[s] = x_trial_[s];
+      v_[s] = v_half_[s] + a_trial_[s] * (0.5 * h);
+      a_[s] = a_trial_[s];
+    }
+    overlap_now_.swap(overlap_trial_);
+    t = (interval_s - t - h <= 0.0) ? interval_s : t + h;
+    ++stats_.substeps;
+    stats_.particle_substeps += slots;
+    if (!cut) step_s_ = controller_.propose(h, error_norm);  // an event-cut step says nothing of the next
+
+    bool changed = false;
+    for (const std::size_t q : event_pairs) {  // the located events, applied as found
+      const ActivePair& p = pairs_[q];
+      record(p, t0_s + t, p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
+                                                            : graph::BondEventKind::formed);
+      changed = true;
+    }
+    changed |= apply_state_conditions(t0_s + t);
+    if (changed) accelerations(x_, v_, a_);
+
+    // Loading history of the bonds, and the overlap bound.
+    for (std::size_t q = 0; q < pairs_.size(); ++q) {
+      const ActivePair& p = pairs_[q];
+      auto& state = p.term->pair_states()[p.k];
+      const double cd = p.term->law().contact_distance();
+      if (overlap_now_[q] > System::kOverlapLimitFraction * cd) {
+        throw NumericalError(fmt::format("overlap of particles {} and {} reached {:.4g} m ({:.3g} of the contact "
+                                         "distance; the bound is {}) at t = {:.12g} s",
+                                         particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]],
+                                         overlap_now_[q], overlap_now_[q] / cd, System::kOverlapLimitFraction,
+                                         t0_s + t),
+                             t0_s + t);
+      }
+      if (state.bonded && overlap_now_[q] > state.max_overlap_m) {
+        state.max_overlap_m = overlap_now_[q];
+        bonds.note_overlap(particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]], overlap_now_[q]);
+      }
+    }
+  }
+  for (std::size_t s = 0; s < slots; ++s) {
+    particles.position[moved_[s]] = x_[s];
+    particles.velocity[moved_[s]] = v_[s];
+  }
+}
+
+}  // namespace dem

@@ -1,0 +1,103 @@
+#include "dem/integrators/multirate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace dem {
+
+Multirate::Multirate(System& system, MultirateSettings settings)
+    : settings_(settings), substepper_(settings.substeps) {
+  system.compute_forces(System::Forces::without_cohesive);
+  next_step_s_ = choose_macro_step(system);
+}
+
+double Multirate::choose_macro_step(const System& system) const {
+  const double base = settings_.base_step_s;
+  if (system.linear_contacts_active() || settings_.max_step_s <= base) return base;
+  const ParticleArrays& p = system.particles();
+  const double g = system.has_gravity() ? norm(system.gravity()) : 0.0;
+  const double h_max = settings_.max_step_s;
+  double free_time = std::numeric_limits<double>::infinity();
+  // Linear pairs: the gap closes at most at the relative speed (uniform gravity cancels).
+  for (const auto& term : system.pair_terms()) {
+    if (term->cohesive()) continue;
+    const PairList& list = *term->pair_list();
+    const double cd = term->contact_distance();
+    for (std::size_t r = 0; r < list.row_count(); ++r) {
+      const std::uint32_t i = list.row_particle[r];
+      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+        const std::uint32_t code = list.neighbor[k];
+        const std::uint32_t j = code & kNeighborIndexMask;
+        const double gap = norm(p.position[i] - (p.position[j] + system.images().shift[code >> kNeighborIndexBits])) - cd;
+        const double closing = norm(p.velocity[i] - p.velocity[j]);
+        if (closing > 0.0) free_time = std::min(free_time, gap / closing);
+      }
+    }
+  }
+  // The wall: the particle falls at most at |v_z| + g h_max, the wall rises at most at its top speed.
+  if (const BottomWall* wall = system.bottom_wall()) {
+    const double wall_speed = std::abs(wall->motion().amplitude_m * wall->motion().angular_frequency());
+    const double highest = wall->motion().highest_position();
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const double gap = p.position[i].z - p.radius[i] - highest;
+      free_time = std::min(free_time, std::max(gap, 0.0) / (std::abs(p.velocity[i].z) + g * h_max + wall_speed + 1e-300));
+    }
+  }
+  // The neighbour list: at most a quarter skin per step.
+  double fastest = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) fastest = std::max(fastest, norm(p.velocity[i]));
+  fastest += g * h_max;
+  const double skin_time = fastest > 0.0 ? 0.25 * system.scene().skin_m / fastest : h_max;
+  return std::clamp(std::min(0.5 * free_time, skin_time), base, h_max);
+}
+
+void Multirate::macro_step(System& system, double opening_kick, double h) {
+  ParticleArrays& p = system.particles();
+  const auto& cohesive = system.cohesive_particles();
+  cohesive_start_.resize(cohesive.size());
+  for (std::size_t c = 0; c < cohesive.size(); ++c) cohesive_start_[c] = p.position[cohesive[c]];
+  bool rebuild_due = system.kick_drift(opening_kick, h);  // slow kick for all; drift all
+  const double t0 = system.time();
+  if (!cohesive.empty()) {
+    // The cohesive particles move under the JKR forces instead of drifting.
+    for (std::size_t c = 0; c < cohesive.size(); ++c) p.position[cohesive[c]] = cohesive_start_[c];
+    substepper_.integrate(system, t0, h);
+    for (const std::uint32_t i : cohesive) rebuild_due = rebuild_due || system.displaced_beyond_skin(i);
+  }
+  system.set_time(t0 + h);
+  system.finish_drift(rebuild_due);
+  system.compute_forces(System::Forces::without_cohesive);
+  ++stats_.macro_steps;
+  ++stats_.force_evaluations;
+  stats_.particle_steps += p.size();
+  if (h > settings_.base_step_s) ++grown_steps_;
+}
+
+double Multirate::step(System& system) {
+  const double h = next_step_s_;
+  return advance_to(system, INFINITY, 1) ? h : 0.0;
+}
+
+std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64_t max_steps) {
+  // A remainder below this is round-off, not a step to take.
+  const double allowance = 1e-6 * settings_.base_step_s;
+  auto remaining = [&] { return t_target - system.time(); };
+  if (max_steps == 0 || remaining() <= allowance) return 0;
+  std::uint64_t steps = 0;
+  double h = std::min(next_step_s_, remaining());
+  double opening_kick = 0.5 * h;
+  for (;;) {
+    macro_step(system, opening_kick, h);
+    ++steps;
+    next_step_s_ = choose_macro_step(system);
+    if (steps == max_steps || remaining() <= allowance) {
+      system.kick(0.5 * h);  // the block's closing half kick
+      return steps;
+    }
+    const double next = std::min(next_step_s_, remaining());
+    opening_kick = 0.5 * (h + next);  // this step's closing half kick merged with the next's opening one
+    h = next;
+  }
+}
+}  // namespace dem
