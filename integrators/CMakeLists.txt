@@ -3,6 +3,7 @@ add_library(dem_integrators
   src/make_integrator.cpp
   src/jkr_substepper.cpp
   src/multirate.cpp
+  src/hybrid.cpp
 )
 add_library(dem::integrators ALIAS dem_integrators)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -135,6 +135,7 @@ int run_command(const RunRequest& request) {
     }
     if (system->time() != last_sample_time) take_sample();
     progress.finish();
+    for (const auto& [name, value] : integrator->report()) writer->set_attribute("integrator_" + name, value);
     writer->finish();
   } catch (const NumericalError& e) {
     progress.finish();
@@ -177,6 +178,13 @@ int run_command(const RunRequest& request) {
     std::printf("  bonds: %zu at start, %zu at end; events: %zu formed (%zu at t = 0), %zu ruptured\n", bonds_at_start,
                 bonds->bond_count(), formed, formed_at_start, n_events - formed);
     std::printf("  largest bonded cluster: %zu of %zu\n", bonds->largest_cluster_size(), bonds->member_count());
+  }
+  if (integrator->kind() != "fixed") {
+    std::string line = "  integrator:";
+    for (const auto& [name, value] : integrator->report())
+      line += fmt::format(" {} {}{}", name, name == "saved_fraction" ? fmt::format("{:.3f}", value) : fmt::format("{:.0f}", value), ",");
+    line.pop_back();
+    std::printf("%s\n", line.c_str());
   }
   std::printf("  wall time %.3f s, %.3g particle-steps/s, %llu neighbour rebuilds\n", wall_s,
               static_cast<double>(stats.particle_steps) / std::max(wall_s, 1e-9),

@@ -1,6 +1,7 @@
 #include <fmt/format.h>
 
 #include "dem/integrators/integrator.hpp"
+#include "dem/integrators/hybrid.hpp"
 #include "dem/integrators/multirate.hpp"
 #include "dem/integrators/velocity_verlet.hpp"
 #include "dem/scene/scene_loader.hpp"
@@ -18,7 +19,8 @@ std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system) 
   switch (scene.integrator) {
     case IntegratorKind::fixed:
       return std::make_unique<VelocityVerlet>(dt, system.time());
-    case IntegratorKind::multirate: {
+    case IntegratorKind::multirate:
+    case IntegratorKind::hybrid: {
       MultirateSettings settings;
       settings.base_step_s = dt;
       // Default ceiling: 100 base steps (the free-flight prediction and the skin usually
@@ -27,10 +29,9 @@ std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system) 
       settings.substeps.tolerance = scene.tolerance;
       settings.substeps.min_step_s = scene.min_dt_s;
       settings.substeps.max_step_s = settings.max_step_s;
+      if (scene.integrator == IntegratorKind::hybrid) return std::make_unique<Hybrid>(system, settings);
       return std::make_unique<Multirate>(system, settings);
     }
-    case IntegratorKind::hybrid:
-      break;  // being built (issue 3)
   }
   throw SceneError(scene.source_path, "integrator.kind", "unknown integrator");
 }

@@ -70,8 +70,20 @@ void Multirate::macro_step(System& system, double opening_kick, double h) {
   system.compute_forces(System::Forces::without_cohesive);
   ++stats_.macro_steps;
   ++stats_.force_evaluations;
-  stats_.particle_steps += p.size();
+  stats_.particle_steps += system.stepped_particle_count();
   if (h > settings_.base_step_s) ++grown_steps_;
+}
+
+std::vector<std::pair<std::string, double>> Multirate::report() const {
+  auto r = Integrator::report();
+  const JkrSubstepperStats& s = substepper_.stats();
+  r.insert(r.end(), {{"macro_steps_grown", static_cast<double>(grown_steps_)},
+                     {"jkr_intervals", static_cast<double>(s.intervals)},
+                     {"jkr_substeps", static_cast<double>(s.substeps)},
+                     {"jkr_substeps_rejected", static_cast<double>(s.rejected)},
+                     {"jkr_events_located", static_cast<double>(s.events)},
+                     {"jkr_particle_substeps", static_cast<double>(s.particle_substeps)}});
+  return r;
 }
 
 double Multirate::step(System& system) {

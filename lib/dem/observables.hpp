@@ -18,6 +18,7 @@ struct Sample {
   double ke_agglomerate_over_surface = 0.0;  // mean KE of agglomerate particles / (4 pi d^2 gamma)
   double bond_count = 0.0;
   double kinetic_energy_j = 0.0;             // all particles
+  double granular_temperature = 0.0;         // (1/3N) sum |v_i - <v>|^2 over all particles, m^2/s^2
   double contacts = 0.0;                     // pairs in contact (or bonded) plus wall contacts
 };
 

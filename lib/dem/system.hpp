@@ -73,6 +73,20 @@ class System {
              neighbors_.rebuild_displacement_squared());
   }
 
+  // Event-driven support (hybrid integrator). restrict_to() limits stepping to the listed
+  // particles: kick, kick_drift and compute_forces then touch only them and the pairs
+  // between two of them; the caller has certified that no other particle meets anything
+  // and advances those itself. A neighbour rebuild that falls due meanwhile is deferred
+  // (rebuild_pending()). unrestrict() returns to all particles (the caller has brought the
+  // others up to date) and does any rebuild that is due. Forces of the other particles are
+  // left as they were (zero: a certified particle has no contact).
+  void restrict_to(const std::vector<std::uint32_t>& active);
+  void unrestrict();
+  bool restricted() const { return restricted_; }
+  bool rebuild_pending() const { return rebuild_pending_; }
+  // Particles the next kick or drift advances: all, or the active ones.
+  std::size_t stepped_particle_count() const { return restricted_ ? active_.size() : particles_.size(); }
+
   // The cohesive pair terms (JKR), for integrators that sub-step them.
   std::vector<PairTerm<HertzJkr>*> cohesive_terms() const;
   // Whether the last compute_forces() saw any linear contact (pair or wall) with overlap > 0.
@@ -131,6 +145,10 @@ class System {
   std::uint64_t force_evaluations_ = 0;
   bool forces_cleared_ = false;  // kick_drift zeroed the forces already
   bool linear_contacts_active_ = true;
+  bool restricted_ = false;
+  bool rebuild_pending_ = false;
+  std::vector<std::uint32_t> active_;
+  std::vector<PairList> restricted_lists_;  // filtered copies of pair_lists_ while restricted
 };
 
 }  // namespace dem

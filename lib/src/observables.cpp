@@ -45,6 +45,7 @@ std::vector<SeriesColumn> sample_columns() {
       {"ke_agglomerate_over_surface", "1", "mean kinetic energy of agglomerate particles / (4 pi d^2 gamma)"},
       {"bond_count", "1", "number of JKR bonds"},
       {"kinetic_energy", "J", "kinetic energy of all particles"},
+      {"granular_temperature", "m^2/s^2", "(1/3N) sum over all particles of |v_i - <v>|^2"},
       {"contacts", "1", "particle pairs in contact (overlap > 0 or bonded) plus particle-wall contacts"},
   };
 }
@@ -59,6 +60,7 @@ std::vector<double> sample_values(const Sample& s) {
           s.ke_agglomerate_over_surface,
           s.bond_count,
           s.kinetic_energy_j,
+          s.granular_temperature,
           s.contacts};
 }
 
@@ -102,6 +104,12 @@ Sample measure(const System& system) {
   }
   s.com_z_over_d = z_sum / static_cast<double>(p.size()) / system.reference_diameter();
   s.kinetic_energy_j = ke;
+  Vec3 mean_velocity{};
+  for (const Vec3& v : p.velocity) mean_velocity += v;
+  mean_velocity *= 1.0 / static_cast<double>(p.size());
+  double fluctuation = 0.0;
+  for (const Vec3& v : p.velocity) fluctuation += norm_squared(v - mean_velocity);
+  s.granular_temperature = fluctuation / (3.0 * static_cast<double>(p.size()));
   s.wall_z_m = system.bottom_wall() ? system.bottom_wall()->motion().position(system.time()) : kNaN;
 
   std::size_t contacts = 0;

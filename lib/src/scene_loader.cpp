@@ -6,6 +6,8 @@
 // into the tree, and finally serialize the tree (in schema order) as the resolved scene.
 #include "dem/scene/scene_loader.hpp"
 
+#include "dem/random.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -309,7 +311,8 @@ const Schema& scene_schema() {
       {"particles",
        table(
            {{"lattice",
-             table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()}})},
+             table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()},
+                    {"jitter", leaf()}, {"speed", leaf()}, {"seed", leaf()}})},
             {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
             {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
                                       {"prescribed", leaf()}})}})},
@@ -944,6 +947,20 @@ Loaded build_scene(Value& root, Reporter& rep) {
     const auto nx = static_cast<std::size_t>(counts[0]);
     const auto ny = static_cast<std::size_t>(counts[1]);
     const auto nz = static_cast<std::size_t>(counts[2]);
+    // Optional randomisation, reproducible from the seed: each coordinate displaced
+    // uniformly within +-jitter, each velocity of magnitude `speed` in a uniformly random
+    // direction (dem/random.hpp: SplitMix64, fixed algorithm, the same on every platform).
+    const double jitter = non_negative(*lattice, "jitter", number_or(*lattice, "jitter", "m", 0.0), "length in m");
+    const double speed = non_negative(*lattice, "speed", number_or(*lattice, "speed", "m/s", 0.0), "speed in m/s");
+    std::int64_t seed = 1;
+    if (const Value* x = lattice->find("seed")) {
+      if (!x->is_integer() || x->as_integer() < 0)
+        lattice->fail("seed", fmt::format("expected a non-negative integer, got {}", describe(*x)));
+      seed = x->as_integer();
+    } else {
+      lattice->put_default("seed", Value(seed));
+    }
+    SplitMix64 random(static_cast<std::uint64_t>(seed));
     s.particles.reserve(nx * ny * nz);
     for (std::size_t k = 0; k < nz; ++k) {
       for (std::size_t j = 0; j < ny; ++j) {
@@ -952,6 +969,16 @@ Loaded build_scene(Value& root, Reporter& rep) {
           p.position_m =
               Vec3{origin.x + spacing * static_cast<double>(i), origin.y + spacing * static_cast<double>(j),
                    origin.z + spacing * static_cast<double>(k)};
+          if (jitter > 0.0) {
+            p.position_m += Vec3{random.uniform(-jitter, jitter), random.uniform(-jitter, jitter),
+                                 random.uniform(-jitter, jitter)};
+            // x and y are periodic: a displacement across the box edge wraps.
+            p.position_m.x -= s.x_length_m * std::floor(p.position_m.x / s.x_length_m);
+            p.position_m.y -= s.y_length_m * std::floor(p.position_m.y / s.y_length_m);
+            if (p.position_m.x >= s.x_length_m) p.position_m.x = 0.0;
+            if (p.position_m.y >= s.y_length_m) p.position_m.y = 0.0;
+          }
+          if (speed > 0.0) p.velocity_m_per_s = random.unit_vector() * speed;
           p.material = material;
           s.particles.push_back(p);
         }

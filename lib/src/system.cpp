@@ -187,7 +187,12 @@ void System::set_particle_state(const std::vector<Vec3>& positions, const std::v
 }
 
 void System::compute_forces(Forces which) {
-  if (!forces_cleared_) std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
+  if (!forces_cleared_) {
+    if (restricted_)
+      for (const std::uint32_t i : active_) particles_.force[i] = Vec3{};
+    else
+      std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
+  }
   forces_cleared_ = false;
   bool linear_contact = false;
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
@@ -219,15 +224,27 @@ void System::compute_forces(Forces which) {
 
 namespace {
 
-// v += h (F/m + g) for every particle; gravity is a template parameter so that a scene
-// without it does not pay for it.
-template <bool kGravity>
-void kick_particles(ParticleArrays& p, double h, const Vec3& g) {
-  const std::size_t n = p.size();
+// The particles a pass visits: all of them (contiguous), or a list of indices.
+struct AllParticles {
+  std::size_t n;
+  std::size_t size() const { return n; }
+  std::size_t operator[](std::size_t k) const { return k; }
+};
+struct ListedParticles {
+  const std::vector<std::uint32_t>* list;
+  std::size_t size() const { return list->size(); }
+  std::size_t operator[](std::size_t k) const { return (*list)[k]; }
+};
+
+// v += h (F/m + g); gravity is a template parameter so that a scene without it does not
+// pay for it.
+template <bool kGravity, class Range>
+void kick_particles(ParticleArrays& p, const Range& range, double h, const Vec3& g) {
   Vec3* v = p.velocity.data();
   const Vec3* f = p.force.data();
   const double* inv_m = p.inverse_mass.data();
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t k = 0; k < range.size(); ++k) {
+    const std::size_t i = range[k];
     Vec3 a = f[i] * inv_m[i];
     if constexpr (kGravity) a += g;
     v[i] += a * h;
@@ -236,17 +253,17 @@ void kick_particles(ParticleArrays& p, double h, const Vec3& g) {
 
 // The fused first half of a step. Returns true when some displacement since the last
 // neighbour build exceeds the limit or is not finite.
-template <bool kGravity>
-bool kick_drift_particles(ParticleArrays& p, double h_kick, double h_drift, const Vec3& g,
+template <bool kGravity, class Range>
+bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, double h_drift, const Vec3& g,
                           const Vec3* reference, double limit_squared) {
-  const std::size_t n = p.size();
   Vec3* x = p.position.data();
   Vec3* v = p.velocity.data();
   Vec3* f = p.force.data();
   const double* inv_m = p.inverse_mass.data();
   double worst = 0.0;
   bool non_finite = false;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t k = 0; k < range.size(); ++k) {
+    const std::size_t i = range[k];
     Vec3 a = f[i] * inv_m[i];
     if constexpr (kGravity) a += g;
     const Vec3 vi = v[i] + a * h_kick;
@@ -260,21 +277,37 @@ bool kick_drift_particles(ParticleArrays& p, double h_kick, double h_drift, cons
   return non_finite || worst > limit_squared;
 }
 
+template <class Range>
+void kick_range(ParticleArrays& p, const Range& range, double h, const std::optional<Vec3>& gravity) {
+  if (gravity)
+    kick_particles<true>(p, range, h, *gravity);
+  else
+    kick_particles<false>(p, range, h, {});
+}
+
+template <class Range>
+bool kick_drift_range(ParticleArrays& p, const Range& range, double h_kick, double h_drift,
+                      const std::optional<Vec3>& gravity, const Vec3* reference, double limit) {
+  return gravity ? kick_drift_particles<true>(p, range, h_kick, h_drift, *gravity, reference, limit)
+                 : kick_drift_particles<false>(p, range, h_kick, h_drift, {}, reference, limit);
+}
+
 }  // namespace
 
 void System::kick(double h_s) {
-  if (gravity_)
-    kick_particles<true>(particles_, h_s, *gravity_);
+  if (restricted_)
+    kick_range(particles_, ListedParticles{&active_}, h_s, gravity_);
   else
-    kick_particles<false>(particles_, h_s, {});
+    kick_range(particles_, AllParticles{particles_.size()}, h_s, gravity_);
 }
 
 bool System::kick_drift(double h_kick_s, double h_drift_s) {
   const Vec3* reference = neighbors_.reference_positions().data();
   const double limit = neighbors_.rebuild_displacement_squared();
   const bool rebuild_due =
-      gravity_ ? kick_drift_particles<true>(particles_, h_kick_s, h_drift_s, *gravity_, reference, limit)
-               : kick_drift_particles<false>(particles_, h_kick_s, h_drift_s, {}, reference, limit);
+      restricted_ ? kick_drift_range(particles_, ListedParticles{&active_}, h_kick_s, h_drift_s, gravity_, reference, limit)
+                  : kick_drift_range(particles_, AllParticles{particles_.size()}, h_kick_s, h_drift_s, gravity_,
+                                     reference, limit);
   forces_cleared_ = true;
   return rebuild_due;
 }
@@ -282,7 +315,52 @@ bool System::kick_drift(double h_kick_s, double h_drift_s) {
 void System::finish_drift(bool rebuild_due) {
   // A reflection moves a particle back by at most its overshoot; recheck only then.
   const bool reflected = top_wall_ && top_wall_->reflect(particles_);
-  if (rebuild_due || (reflected && neighbors_.needs_rebuild(particles_))) rebuild_neighbors();
+  const bool due = rebuild_due || (reflected && neighbors_.needs_rebuild(particles_));
+  if (!due) return;
+  if (restricted_)
+    rebuild_pending_ = true;  // the other particles are not up to date: rebuild in unrestrict()
+  else
+    rebuild_neighbors();
+}
+
+void System::restrict_to(const std::vector<std::uint32_t>& active) {
+  active_ = active;
+  std::vector<std::uint8_t> is_active(particles_.size(), 0);
+  for (const std::uint32_t i : active_) is_active[i] = 1;
+  restricted_lists_.resize(pair_lists_.size());
+  for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
+    if (pair_terms_[c]->cohesive()) continue;  // tiny, and its pair states follow the full list
+    const PairList& full = pair_lists_[c];
+    PairList& kept = restricted_lists_[c];
+    kept.clear();
+    for (std::size_t r = 0; r < full.row_count(); ++r) {
+      const std::uint32_t i = full.row_particle[r];
+      if (!is_active[i]) continue;
+      for (std::uint32_t k = full.row_begin[r]; k < full.row_begin[r + 1]; ++k) {
+        const std::uint32_t code = full.neighbor[k];
+        if (is_active[code & kNeighborIndexMask]) kept.add(i, code & kNeighborIndexMask, code >> kNeighborIndexBits);
+      }
+    }
+    pair_terms_[c]->attach(kept, particles_);
+  }
+  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m, &active_);
+  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m, &active_);
+  restricted_ = true;
+}
+
+void System::unrestrict() {
+  if (!restricted_) return;
+  restricted_ = false;
+  const bool pending = rebuild_pending_;
+  rebuild_pending_ = false;
+  if (pending || neighbors_.needs_rebuild(particles_)) {
+    rebuild_neighbors();
+  } else {
+    for (std::size_t c = 0; c < pair_terms_.size(); ++c)
+      if (!pair_terms_[c]->cohesive()) pair_terms_[c]->attach(pair_lists_[c], particles_);
+    if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
+    if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
+  }
 }
 
 std::vector<PairTerm<HertzJkr>*> System::cohesive_terms() const {

@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "dem/scene/scene.hpp"
 #include "dem/system.hpp"
@@ -35,6 +37,12 @@ class Integrator {
   // The step the integrator would take next (s).
   virtual double next_step_size() const = 0;
   const IntegratorStats& stats() const { return stats_; }
+  // Integrator-specific figures for the run's report and the output file, as (name, value);
+  // names are attribute names under /integrator_stats (e.g. "substeps").
+  virtual std::vector<std::pair<std::string, double>> report() const {
+    return {{"macro_steps", static_cast<double>(stats_.macro_steps)},
+            {"particle_steps", static_cast<double>(stats_.particle_steps)}};
+  }
 
  protected:
   IntegratorStats stats_;

@@ -1,5 +1,6 @@
 #pragma once
 // Walls: the smooth bottom wall, moved sinusoidally, and the reflective top wall.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -24,6 +25,19 @@ struct SinusoidalMotion {
     return amplitude_m * w * std::cos(w * t + phase_rad);
   }
   double highest_position() const { return offset_m + std::abs(amplitude_m); }
+  // The highest position over [t0, t1]: the ends, or a crest inside.
+  double highest_position(double t0, double t1) const {
+    const double w = angular_frequency();
+    double highest = std::max(position(t0), position(t1));
+    if (amplitude_m == 0.0 || w == 0.0) return highest;
+    // Crests where w t + phase = pi/2 + 2 pi k (A > 0) or 3 pi/2 + 2 pi k (A < 0).
+    const double crest_phase = amplitude_m > 0.0 ? 0.5 * std::numbers::pi : 1.5 * std::numbers::pi;
+    const double period = 2.0 * std::numbers::pi / w;
+    const double first = (crest_phase - phase_rad) / w;
+    const double k = std::ceil((t0 - first) / period);
+    if (first + k * period <= t1) highest = highest_position();
+    return highest;
+  }
 };
 
 // A smooth plane below the particles. Contact: the linear spring on the overlap
@@ -38,12 +52,19 @@ class BottomWall {
   const SinusoidalMotion& motion() const { return motion_; }
   const LinearSpringDashpot& law() const { return law_; }
 
-  // Particles whose surface is within `skin` of the wall's highest position.
-  void select_candidates(const ParticleArrays& particles, double skin_m) {
+  // Particles whose surface is within `skin` of the wall's highest position (of all, or of
+  // the listed ones).
+  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
     candidates_.clear();
     const double reach = motion_.highest_position() + skin_m;
-    for (std::size_t i = 0; i < particles.size(); ++i)
+    auto consider = [&](std::size_t i) {
       if (particles.position[i].z - particles.radius[i] < reach) candidates_.push_back(static_cast<std::uint32_t>(i));
+    };
+    if (among) {
+      for (const std::uint32_t i : *among) consider(i);
+    } else {
+      for (std::size_t i = 0; i < particles.size(); ++i) consider(i);
+    }
   }
 
   // Adds the wall forces at time t; remembers the largest overlap (numerical-trouble check).
@@ -97,10 +118,16 @@ class TopWall {
   explicit TopWall(double z_m) : z_(z_m) {}
   double z() const { return z_; }
 
-  void select_candidates(const ParticleArrays& particles, double skin_m) {
+  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
     candidates_.clear();
-    for (std::size_t i = 0; i < particles.size(); ++i)
+    auto consider = [&](std::size_t i) {
       if (particles.position[i].z + particles.radius[i] > z_ - skin_m) candidates_.push_back(static_cast<std::uint32_t>(i));
+    };
+    if (among) {
+      for (const std::uint32_t i : *among) consider(i);
+    } else {
+      for (std::size_t i = 0; i < particles.size(); ++i) consider(i);
+    }
   }
   // Returns whether any particle was reflected.
   bool reflect(ParticleArrays& particles) const {

@@ -1,0 +1,147 @@
+#include "dem/integrators/hybrid.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace dem {
+
+Hybrid::Hybrid(System& system, MultirateSettings settings, HybridSettings hybrid)
+    : Multirate(system, settings), hybrid_(hybrid) {}
+
+double Hybrid::saved_fraction() const {
+  const double total = static_cast<double>(stats_.particle_steps + hybrid_stats_.free_particle_steps);
+  return total > 0.0 ? static_cast<double>(hybrid_stats_.free_particle_steps) / total : 0.0;
+}
+
+std::vector<std::pair<std::string, double>> Hybrid::report() const {
+  auto r = Multirate::report();
+  r.insert(r.end(), {{"event_driven_intervals", static_cast<double>(hybrid_stats_.intervals)},
+                     {"ballistic_particle_steps", static_cast<double>(hybrid_stats_.free_particle_steps)},
+                     {"certification_failures", static_cast<double>(hybrid_stats_.certification_failures)},
+                     {"saved_fraction", saved_fraction()}});
+  return r;
+}
+
+void Hybrid::classify(const System& system, double d) {
+  const ParticleArrays& p = system.particles();
+  const std::size_t n = p.size();
+  const double g = system.has_gravity() ? norm(system.gravity()) : 0.0;
+  const BottomWall* wall = system.bottom_wall();
+  const double wall_speed = wall ? std::abs(wall->motion().amplitude_m * wall->motion().angular_frequency()) : 0.0;
+  double fastest = 0.0;
+  for (std::size_t i = 0; i < n; ++i) fastest = std::max(fastest, norm(p.velocity[i]));
+  // S: a wall bounce adds at most 2 U0; an oblique collision of equal masses can raise a
+  // speed by up to sqrt(2) (|v1'|^2 <= |v1|^2 + |v2|^2); the factor 2 allows two of them
+  // within the interval (an interval is shorter than two contact durations).
+  const double speed_bound = 2.0 * (fastest + 2.0 * wall_speed) + g * d;
+  const double wall_top = wall ? wall->motion().highest_position(system.time(), system.time() + d) : 0.0;
+  const TopWall* top = system.top_wall();
+  const auto& reference = system.neighbor_search().reference_positions();
+  const double half_skin = 0.5 * system.scene().skin_m;
+
+  // A particle certified free for the last interval must not be in contact now.
+  bool check = was_free_.size() == n;
+  free_.assign(n, 1);
+  for (const std::uint32_t i : system.cohesive_particles()) free_[i] = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!free_[i]) continue;
+    const double own = norm(p.velocity[i]) + g * d;  // s_i
+    const double travel = own * d;
+    bool is_free = norm(p.position[i] - reference[i]) + travel < half_skin;
+    if (wall) is_free = is_free && p.position[i].z - p.radius[i] - wall_top > travel;
+    if (top) is_free = is_free && top->z() - (p.position[i].z + p.radius[i]) > travel;
+    free_[i] = is_free;
+  }
+  // Pairs. Two free particles move ballistically under the same gravity, so their gap
+  // closes at most at |v_i - v_j|; a pair with an active partner closes at most at s_i + S.
+  // A particle found active can spoil its neighbours' certificates: repeat until nothing
+  // changes (a few passes; the first one also finds the contacts).
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (const auto& term : system.pair_terms()) {
+      const PairList& list = *term->pair_list();
+      const double cd = term->contact_distance();
+      for (std::size_t r = 0; r < list.row_count(); ++r) {
+        const std::uint32_t i = list.row_particle[r];
+        for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+          const std::uint32_t code = list.neighbor[k];
+          const std::uint32_t j = code & kNeighborIndexMask;
+          const bool checked = check && (was_free_[i] || was_free_[j]);
+          if (!free_[i] && !free_[j] && !checked) continue;
+          const double gap =
+              norm(p.position[i] - (p.position[j] + system.images().shift[code >> kNeighborIndexBits])) - cd;
+          if (checked && gap < 0.0) ++hybrid_stats_.certification_failures;
+          bool keep_i = free_[i], keep_j = free_[j];
+          if (gap <= 0.0) {
+            keep_i = keep_j = false;
+          } else if (free_[i] && free_[j]) {
+            keep_i = keep_j = gap > norm(p.velocity[i] - p.velocity[j]) * d;
+          } else {
+            if (free_[i]) keep_i = gap > (norm(p.velocity[i]) + g * d + speed_bound) * d;
+            if (free_[j]) keep_j = gap > (norm(p.velocity[j]) + g * d + speed_bound) * d;
+          }
+          if (keep_i != static_cast<bool>(free_[i]) || keep_j != static_cast<bool>(free_[j])) changed = true;
+          free_[i] = keep_i;
+          free_[j] = keep_j;
+        }
+      }
+    }
+    check = false;  // count failures once
+  }
+  active_.clear();
+  free_list_.clear();
+  for (std::size_t i = 0; i < n; ++i) (free_[i] ? free_list_ : active_).push_back(static_cast<std::uint32_t>(i));
+}
+
+std::uint64_t Hybrid::advance_to(System& system, double t_target, std::uint64_t max_steps) {
+  const double base = settings_.base_step_s;
+  const double allowance = 1e-6 * base;
+  std::uint64_t steps = 0;
+  while (steps < max_steps && t_target - system.time() > allowance) {
+    const double remaining = t_target - system.time();
+    const auto interval_steps = static_cast<std::uint64_t>(
+        std::min<double>({static_cast<double>(hybrid_.max_interval_steps), static_cast<double>(max_steps - steps),
+                          std::floor(remaining / base)}));
+    if (interval_steps < 2) {  // too short for an interval: ordinary multirate steps
+      steps += Multirate::advance_to(system, t_target, max_steps - steps);
+      continue;
+    }
+    const double d = static_cast<double>(interval_steps) * base;
+    classify(system, d);
+    if (static_cast<double>(free_list_.size()) < hybrid_.min_free_fraction * static_cast<double>(free_.size())) {
+      was_free_.clear();
+      steps += Multirate::advance_to(system, system.time() + d, interval_steps);
+      continue;
+    }
+    // Step the active particles over the interval (velocity Verlet macro steps with merged
+    // kicks, JKR sub-stepping inside), the free ones wait.
+    const double t_start = system.time();
+    system.restrict_to(active_);
+    std::uint64_t taken = 0;
+    double opening_kick = 0.5 * base;
+    while (taken < interval_steps) {
+      macro_step(system, opening_kick, base);
+      ++taken;
+      if (system.rebuild_pending()) break;
+      opening_kick = base;
+    }
+    system.kick(0.5 * base);
+    const double elapsed = system.time() - t_start;
+    // The free particles: the exact ballistic solution over the elapsed time.
+    ParticleArrays& p = system.particles();
+    const Vec3 g = system.gravity();
+    for (const std::uint32_t i : free_list_) {
+      p.position[i] += p.velocity[i] * elapsed + g * (0.5 * elapsed * elapsed);
+      p.velocity[i] += g * elapsed;
+    }
+    system.unrestrict();
+    was_free_ = free_;
+    hybrid_stats_.free_particle_steps += free_list_.size() * taken;
+    ++hybrid_stats_.intervals;
+    steps += taken;
+  }
+  next_step_s_ = choose_macro_step(system);
+  return steps;
+}
+
+}  // namespace dem
