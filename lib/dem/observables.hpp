@@ -20,6 +20,9 @@ struct Sample {
   double kinetic_energy_j = 0.0;             // all particles
   double granular_temperature = 0.0;         // (1/3N) sum |v_i - <v>|^2 over all particles, m^2/s^2
   double contacts = 0.0;                     // pairs in contact (or bonded) plus wall contacts
+  double mechanical_energy_j = 0.0;          // System::mechanical_energy()
+  double wall_work_j = 0.0;                  // work done by the moving wall since t = 0
+  double dissipated_energy_j = 0.0;          // wall work - (E(t) - E(0))
 };
 
 // The columns, in the order of Sample::values().

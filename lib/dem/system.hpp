@@ -122,6 +122,14 @@ class System {
 
   std::uint64_t force_evaluations() const { return force_evaluations_; }
 
+  // Energy bookkeeping. Mechanical energy: kinetic + m g z + elastic energy of the linear
+  // contacts, the wall and the bonded JKR pairs (measured from touch). Wall work: the work
+  // the moving wall has done on the particles since t = 0, integrated by the trapezoid rule
+  // over the force evaluations. Dissipated energy = wall work - (E(t) - E(0)).
+  double mechanical_energy() const;
+  double wall_work() const { return wall_work_j_; }
+  double initial_mechanical_energy() const { return initial_energy_j_; }
+
  private:
   void rebuild_neighbors();
   [[noreturn]] void report_overlap(std::uint32_t i, std::uint32_t j, double overlap, double contact_distance) const;
@@ -145,6 +153,10 @@ class System {
   std::uint64_t force_evaluations_ = 0;
   bool forces_cleared_ = false;  // kick_drift zeroed the forces already
   bool linear_contacts_active_ = true;
+  double wall_work_j_ = 0.0;
+  double wall_power_w_ = 0.0;       // at the last force evaluation
+  double wall_power_time_s_ = 0.0;
+  double initial_energy_j_ = 0.0;
   bool restricted_ = false;
   bool rebuild_pending_ = false;
   std::vector<std::uint32_t> active_;

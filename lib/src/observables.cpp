@@ -47,6 +47,9 @@ std::vector<SeriesColumn> sample_columns() {
       {"kinetic_energy", "J", "kinetic energy of all particles"},
       {"granular_temperature", "m^2/s^2", "(1/3N) sum over all particles of |v_i - <v>|^2"},
       {"contacts", "1", "particle pairs in contact (overlap > 0 or bonded) plus particle-wall contacts"},
+      {"mechanical_energy", "J", "kinetic + m g z + elastic energy of contacts, wall and bonded JKR pairs (from touch)"},
+      {"wall_work", "J", "work done on the particles by the moving bottom wall since t = 0"},
+      {"dissipated_energy", "J", "wall_work - (mechanical_energy - mechanical_energy at t = 0)"},
   };
 }
 
@@ -61,7 +64,10 @@ std::vector<double> sample_values(const Sample& s) {
           s.bond_count,
           s.kinetic_energy_j,
           s.granular_temperature,
-          s.contacts};
+          s.contacts,
+          s.mechanical_energy_j,
+          s.wall_work_j,
+          s.dissipated_energy_j};
 }
 
 double energy_ratio(const Scene& scene) {
@@ -116,6 +122,9 @@ Sample measure(const System& system) {
   for (const auto& term : system.pair_terms()) contacts += term->count_contacts(p, system.images());
   if (system.bottom_wall()) contacts += system.bottom_wall()->count_contacts(p, system.time());
   s.contacts = static_cast<double>(contacts);
+  s.mechanical_energy_j = system.mechanical_energy();
+  s.wall_work_j = system.wall_work();
+  s.dissipated_energy_j = s.wall_work_j - (s.mechanical_energy_j - system.initial_mechanical_energy());
 
   const auto* bonds = system.bonds();
   const Material* cohesive = scene.cohesive_material();

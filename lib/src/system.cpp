@@ -155,9 +155,23 @@ System::System(const Scene& scene) : scene_(scene) {
 
   rebuild_neighbors();
   compute_forces();
+  initial_energy_j_ = mechanical_energy();
 }
 
 System::~System() = default;
+
+double System::mechanical_energy() const {
+  double energy = 0.0;
+  const double g = gravity_ ? -gravity_->z : 0.0;
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    if (particles_.inverse_mass[i] == 0.0) continue;  // prescribed: no finite energy
+    const double m = 1.0 / particles_.inverse_mass[i];
+    energy += 0.5 * m * norm_squared(particles_.velocity[i]) + m * g * particles_.position[i].z;
+  }
+  for (const auto& term : pair_terms_) energy += term->potential_energy(particles_, neighbors_.images());
+  if (bottom_wall_) energy += bottom_wall_->potential_energy(particles_, time_s_);
+  return energy;
+}
 
 void System::rebuild_neighbors() {
   const std::int64_t bad = NeighborSearch::first_non_finite(particles_);
@@ -217,6 +231,11 @@ void System::compute_forces(Forces which) {
                            time_s_);
     }
     if (bottom_wall_->worst_overlap() > 0.0) linear_contact = true;
+    // Trapezoid rule over the evaluation times (an evaluation at the same time replaces).
+    const double power = bottom_wall_->power();
+    if (time_s_ > wall_power_time_s_) wall_work_j_ += 0.5 * (wall_power_w_ + power) * (time_s_ - wall_power_time_s_);
+    wall_power_w_ = power;
+    wall_power_time_s_ = time_s_;
   }
   linear_contacts_active_ = linear_contact;
   ++force_evaluations_;

@@ -154,6 +154,13 @@ class HertzJkr {
     return force_scale_n_ * overlap_scale_m_ * (antiderivative(alpha_to) - antiderivative(alpha_from));
   }
 
+  // Elastic energy of a bonded pair, measured from the touch state (delta = 0):
+  // U(delta) = integral from 0 to delta of F. It is W (> 0) at the rupture overlap and that W
+  // is lost when the bond breaks: the JKR hysteresis. An unbonded pair stores nothing.
+  double potential_energy(double overlap_m, const PairState& state) const {
+    return state.bonded ? elastic_work(0.0, overlap_m) : 0.0;
+  }
+
   // Pairs closer than this are evaluated; a bonded pair is evaluated at any distance so
   // that its rupture is seen.
   double reach_squared(const PairState& state) const {

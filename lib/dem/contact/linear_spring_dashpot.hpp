@@ -61,7 +61,7 @@ class LinearSpringDashpot {
     return {normal_force(overlap_m, normal_velocity_m_per_s), BondTransition::none};
   }
   // Elastic energy stored at a given overlap (for energy bookkeeping).
-  double potential_energy(double overlap_m) const {
+  double potential_energy(double overlap_m, const PairState& = {}) const {
     return overlap_m > 0.0 ? 0.5 * params_.stiffness_n_per_m * overlap_m * overlap_m : 0.0;
   }
 

@@ -37,6 +37,8 @@ class PairTermBase {
   virtual double contact_distance() const = 0;
   // Pairs in contact now (overlap > 0, or bonded).
   virtual std::size_t count_contacts(const ParticleArrays& particles, const PeriodicImages& images) const = 0;
+  // Elastic energy stored in the pairs now (J); the law's potential_energy(overlap, state).
+  virtual double potential_energy(const ParticleArrays& particles, const PeriodicImages& images) const = 0;
 };
 
 // Visits every pair of `list` within the law's reach: body(k, i, j, unit normal n_ij,
@@ -136,6 +138,19 @@ class PairTerm final : public PairTermBase {
       f[i] += fij;
       f[j] -= fij;
     });
+  }
+
+  double potential_energy(const ParticleArrays& particles, const PeriodicImages& images) const override {
+    double energy = 0.0;
+    auto state_of = [&](std::uint32_t k) -> const State& {
+      if constexpr (kHasState) return states_[k]; else { (void)k; return no_state_; }
+    };
+    const double cd = law_.contact_distance();
+    for_each_pair_in_reach(law_, *list_, state_of, particles, images,
+                           [&](std::uint32_t k, std::uint32_t, std::uint32_t, const Vec3&, double r2) {
+      energy += law_.potential_energy(cd - std::sqrt(r2), state_of(k));
+    });
+    return energy;
   }
 
   std::size_t count_contacts(const ParticleArrays& particles, const PeriodicImages& images) const override {

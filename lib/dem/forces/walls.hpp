@@ -72,17 +72,23 @@ class BottomWall {
     const double z_wall = motion_.position(time_s);
     const double v_wall = motion_.velocity(time_s);
     worst_overlap_m_ = 0.0;
+    double total = 0.0;
     for (const std::uint32_t i : candidates_) {
       const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
       if (overlap <= 0.0) continue;
       const double normal_velocity = particles.velocity[i].z - v_wall;  // > 0 separating
-      particles.force[i].z += law_.normal_force(overlap, normal_velocity);
+      const double f = law_.normal_force(overlap, normal_velocity);
+      particles.force[i].z += f;
+      total += f;
       if (overlap > worst_overlap_m_) {
         worst_overlap_m_ = overlap;
         worst_particle_ = i;
       }
     }
+    power_w_ = total * v_wall;
   }
+  // Power the wall delivered to the particles at the last accumulate (W).
+  double power() const { return power_w_; }
 
   std::size_t count_contacts(const ParticleArrays& particles, double time_s) const {
     const double z_wall = motion_.position(time_s);
@@ -109,6 +115,7 @@ class BottomWall {
   std::vector<std::uint32_t> candidates_;
   double worst_overlap_m_ = 0.0;
   std::uint32_t worst_particle_ = 0;
+  double power_w_ = 0.0;
 };
 
 // A reflective plane at z_top (LAMMPS fix wall/reflect): a particle whose surface has
