@@ -2,6 +2,8 @@
 add_library(dem_app
   run_command.cpp
   bench_command.cpp
+  study_command.cpp
+  reference_problems.cpp
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt dem_compile_options)

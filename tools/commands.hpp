@@ -24,4 +24,12 @@ struct BenchRequest {
 };
 int bench_command(const BenchRequest& request);
 
+struct StudyRequest {
+  std::string scene_path = "data/scenes/paper.toml";
+  std::string docs_dir = "docs";
+  std::string plot_script = "tools/plot_work_precision.py";
+  bool quick = false;  // fixed ladder down to t_c/800 only
+};
+int study_command(const StudyRequest& request);
+
 }  // namespace dem

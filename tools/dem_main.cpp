@@ -28,6 +28,14 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")->capture_default_str();
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
 
+  dem::StudyRequest study;
+  CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md)");
+  CLI::App* wp_cmd = study_cmd->add_subcommand("work-precision", "Error against wall time for every integrator");
+  study_cmd->require_subcommand(1);
+  wp_cmd->add_option("--scene", study.scene_path, "The paper's scene")->capture_default_str();
+  wp_cmd->add_option("--docs", study.docs_dir, "Where to write the report")->capture_default_str();
+  wp_cmd->add_flag("--quick", study.quick, "Fixed ladder down to t_c/800 only");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -39,6 +47,7 @@ int main(int argc, char** argv) {
     run.progress = !quiet;
     return dem::run_command(run);
   }
+  if (*study_cmd) return dem::study_command(study);
   bench.large_bed = !small_only;
   return dem::bench_command(bench);
 }
