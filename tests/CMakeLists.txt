@@ -53,3 +53,8 @@ endforeach()
 add_test(NAME scene_paper_no_cohesion_run
          COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper_no_cohesion.toml --set run.periods=0.01 --quiet
                  --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
+
+# Integrators against the ARKODE reference (the problem set lives in tools/, shared with
+# `dem study work-precision`).
+dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
+target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
