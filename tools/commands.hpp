@@ -26,6 +26,7 @@ int bench_command(const BenchRequest& request);
 
 struct StudyRequest {
   std::string scene_path = "data/scenes/paper.toml";
+  std::string gas_scene_path = "data/scenes/granular_gas.toml";
   std::string docs_dir = "docs";
   std::string plot_script = "tools/plot_work_precision.py";
   bool quick = false;  // fixed ladder down to t_c/800 only

@@ -8,6 +8,8 @@
 //     rupture time, dissipated energy and bed COM at the end, against the finest fixed run.
 // Ladders: fixed dt = t_c/25 ... t_c/3200; multirate and hybrid at tolerance 1e-2 ... 1e-7
 // (macro step t_c/50), and multirate at macro steps t_c/100 and t_c/200 (tolerance 1e-6).
+// (c) A granular gas over the vibrating wall (data/scenes/granular_gas.toml): COM and
+//     granular temperature against a fixed run at t_c/400, for fixed, multirate and hybrid.
 // Writes docs/work_precision.md, docs/work_precision.csv and (through
 // tools/plot_work_precision.py) docs/work_precision.png.
 #include <algorithm>
@@ -50,6 +52,11 @@ std::vector<Setting> ladder(bool quick) {
   for (const char* kind : {"multirate", "hybrid"})
     for (double tol : {1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7}) s.push_back({kind, fmt::format("tol {:.0e}", tol), 0.0, tol});
   for (int k : {100, 200}) s.push_back({"multirate", fmt::format("t_c/{} tol 1e-6", k), kContactTime / k, 1e-6});
+  // The finest settings of all: the reference of part (b).
+  for (int k : {400, 800}) {
+    if (quick && k > 400) break;
+    s.push_back({"multirate", fmt::format("t_c/{} tol 1e-8", k), kContactTime / k, 1e-8});
+  }
   return s;
 }
 
@@ -152,6 +159,48 @@ BedResult run_bed(const Setting& setting, const std::string& scene_path) {
   return r;
 }
 
+// (c) ---------------------------------------------------------------------------------
+struct GasResult {
+  Setting setting;
+  std::vector<double> com_over_d, temperature;  // at each sample
+  double com_error_d = 0.0;                     // max over the samples of |COM - reference|
+  double temperature_error = 0.0;               // max over the samples of |T_g / reference - 1|
+  double seconds = 0.0;
+  double saved_fraction = 0.0;
+};
+
+GasResult run_gas(const Setting& setting, const std::string& scene_path) {
+  Scene scene = load_scene_file(scene_path);
+  apply(setting, scene);
+  const auto start = std::chrono::steady_clock::now();
+  System system(scene);
+  auto integrator = make_integrator(scene, system);
+  GasResult r;
+  r.setting = setting;
+  const auto n_samples = static_cast<int>(std::lround(scene.end_time_s / scene.series_interval_s));
+  for (int k = 0; k <= n_samples; ++k) {
+    const double t = k * scene.series_interval_s;
+    while (integrator->advance_to(system, t, 1'000'000) > 0) {
+    }
+    const ParticleArrays& p = system.particles();
+    double z = 0.0;
+    Vec3 mean{};
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      z += p.position[i].z;
+      mean += p.velocity[i];
+    }
+    mean *= 1.0 / static_cast<double>(p.size());
+    double fluctuation = 0.0;
+    for (const Vec3& v : p.velocity) fluctuation += norm_squared(v - mean);
+    r.com_over_d.push_back(z / static_cast<double>(p.size()) / system.reference_diameter());
+    r.temperature.push_back(fluctuation / (3.0 * static_cast<double>(p.size())));
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  for (const auto& [name, value] : integrator->report())
+    if (name == "saved_fraction") r.saved_fraction = value;
+  return r;
+}
+
 std::string sci(double x) { return std::isfinite(x) ? fmt::format("{:.2e}", x) : std::string("n/a"); }
 
 }  // namespace
@@ -195,9 +244,62 @@ int study_command(const StudyRequest& request) {
                 r.seconds);
     std::fflush(stdout);
   }
+  // (c) The granular gas over the vibrating wall, against a fixed run at t_c/400.
+  std::vector<GasResult> gas;
+  for (const Setting& s : std::vector<Setting>{{"fixed", "t_c/400 (reference)", kContactTime / 400, 0.0},
+                                               {"fixed", "t_c/50", 0.0, 0.0},
+                                               {"fixed", "t_c/100", kContactTime / 100, 0.0},
+                                               {"multirate", "tol 1e-6", 0.0, 1e-6},
+                                               {"hybrid", "tol 1e-6", 0.0, 1e-6}}) {
+    gas.push_back(run_gas(s, request.gas_scene_path));
+    GasResult& r = gas.back();
+    const GasResult& reference = gas.front();
+    for (std::size_t k = 0; k < r.com_over_d.size(); ++k) {
+      r.com_error_d = std::max(r.com_error_d, std::abs(r.com_over_d[k] - reference.com_over_d[k]));
+      r.temperature_error = std::max(r.temperature_error, relative(r.temperature[k], reference.temperature[k]));
+    }
+    std::printf("  (c) %-10s %-20s COM error %s d  T_g error %s  %.2f s  saved %.3f\n", s.integrator.c_str(),
+                s.label.c_str(), sci(r.com_error_d).c_str(), sci(r.temperature_error).c_str(), r.seconds,
+                r.saved_fraction);
+    std::fflush(stdout);
+  }
+
+  // The reference of (b): the finest multirate run (macro step and tolerance both smallest).
   const BedResult* finest = nullptr;
   for (const BedResult& r : bed)
-    if (r.setting.integrator == "fixed" && (!finest || r.setting.dt_s < finest->setting.dt_s)) finest = &r;
+    if (r.setting.integrator == "multirate" && r.setting.dt_s > 0.0 &&
+        (!finest || r.setting.dt_s < finest->setting.dt_s))
+      finest = &r;
+  auto rupture_error = [&](const BedResult& r) { return std::abs(r.first_rupture_s - finest->first_rupture_s); };
+  const BedResult* finest_fixed = nullptr;
+  for (const BedResult& r : bed)
+    if (r.setting.integrator == "fixed" && (!finest_fixed || r.setting.dt_s < finest_fixed->setting.dt_s)) finest_fixed = &r;
+
+  // Speed at equal accuracy, (b) first-rupture time: for each adaptive run, the cheapest
+  // fixed run at least as accurate, and the ratio of their wall times.
+  struct Equal {
+    const BedResult* adaptive;
+    const BedResult* fixed;  // nullptr: no fixed run of the ladder is that accurate
+  };
+  std::vector<Equal> equal;
+  for (const BedResult& a : bed) {
+    if (a.setting.integrator == "fixed" || &a == finest) continue;
+    const BedResult* match = nullptr;
+    for (const BedResult& f : bed)
+      if (f.setting.integrator == "fixed" && rupture_error(f) <= rupture_error(a) && (!match || f.seconds < match->seconds))
+        match = &f;
+    equal.push_back({&a, match});
+  }
+  // Convergence: least-squares slope of log(error) against log(wall time), per integrator.
+  auto slope = [](const std::vector<std::pair<double, double>>& points) {
+    double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (const auto& [t, e] : points) {
+      if (!(t > 0.0 && e > 0.0)) continue;
+      const double x = std::log(t), y = std::log(e);
+      n += 1; sx += x; sy += y; sxx += x * x; sxy += x * y;
+    }
+    return n >= 2 ? (n * sxy - sx * sy) / (n * sxx - sx * sx) : std::numeric_limits<double>::quiet_NaN();
+  };
 
   // Outputs.
   namespace fs = std::filesystem;
@@ -213,7 +315,7 @@ int study_command(const StudyRequest& request) {
     for (const BedResult& r : bed)
       csv << fmt::format("b,{},{},{:.6g},,,,,{},{:.6g},{:.6g},{:.6g}\n", r.setting.integrator, r.setting.label, r.seconds,
                          std::abs(static_cast<double>(r.events) - static_cast<double>(finest->events)),
-                         std::abs(r.first_rupture_s - finest->first_rupture_s),
+                         rupture_error(r),
                          relative(r.dissipated_j, finest->dissipated_j), std::abs(r.com_over_d - finest->com_over_d));
   }
   const fs::path md_path = fs::path(request.docs_dir) / "work_precision.md";
@@ -238,7 +340,7 @@ int study_command(const StudyRequest& request) {
       md << fmt::format("| {} | {} | {:.3f} | {} | {} | {} | {} |\n", r.setting.integrator, r.setting.label, r.seconds,
                         sci(r.rebound_error), r.stick_mismatches, sci(r.dimer_time_error), sci(r.chain_error));
     md << "\n## (b) The paper's bed at phi = 17, first 0.05 periods\n\n"
-       << "Against the finest fixed step (" << finest->setting.label << ": " << finest->events << " bond events after t = 0, "
+       << "Against the finest run of the ladder (multirate " << finest->setting.label << ": " << finest->events << " bond events after t = 0, "
        << fmt::format("first rupture at {:.9e} s, {:.6e} J dissipated, COM {:.9f} d", finest->first_rupture_s,
                       finest->dissipated_j, finest->com_over_d)
        << "). Many-body trajectories are chaotic, so these are early-time observables.\n\n"
@@ -247,9 +349,50 @@ int study_command(const StudyRequest& request) {
     for (const BedResult& r : bed)
       md << fmt::format("| {} | {} | {:.2f} | {} | {} | {} | {} |\n", r.setting.integrator, r.setting.label, r.seconds,
                         std::abs(static_cast<double>(r.events) - static_cast<double>(finest->events)),
-                        sci(std::abs(r.first_rupture_s - finest->first_rupture_s)),
+                        sci(rupture_error(r)),
                         sci(relative(r.dissipated_j, finest->dissipated_j)),
                         sci(std::abs(r.com_over_d - finest->com_over_d)));
+    md << "\n### Speed at equal first-rupture accuracy\n\n"
+          "For each adaptive run, the cheapest fixed run of the ladder at least as accurate in the first-rupture "
+          "time, and the ratio of their wall times (this run).\n\n"
+          "| adaptive run | its error (s) | wall s | cheapest fixed run as accurate | its wall s | speed ratio |\n"
+          "| --- | --- | --- | --- | --- | --- |\n";
+    for (const Equal& e : equal) {
+      if (e.fixed)
+        md << fmt::format("| {} {} | {} | {:.2f} | {} | {:.2f} | {:.1f} |\n", e.adaptive->setting.integrator,
+                          e.adaptive->setting.label, sci(rupture_error(*e.adaptive)), e.adaptive->seconds,
+                          e.fixed->setting.label, e.fixed->seconds, e.fixed->seconds / e.adaptive->seconds);
+      else
+        md << fmt::format("| {} {} | {} | {:.2f} | none in the ladder (finest fixed: {}) | | > {:.1f} |\n",
+                          e.adaptive->setting.integrator, e.adaptive->setting.label, sci(rupture_error(*e.adaptive)),
+                          e.adaptive->seconds, sci(rupture_error(*finest_fixed)),
+                          finest_fixed->seconds / e.adaptive->seconds);
+    }
+    md << "\n### What accuracy costs in time\n\n"
+          "Least-squares slope of log(error) against log(wall time) over each integrator's ladder (-1: halving the "
+          "error doubles the time; -2: it costs a factor sqrt(2)).\n\n"
+          "| integrator | (a) rebound error | (a) chain error | (b) first-rupture error |\n| --- | --- | --- | --- |\n";
+    for (const char* kind : {"fixed", "multirate", "hybrid"}) {
+      std::vector<std::pair<double, double>> rebound, chain_points, rupture;
+      for (const ProblemResult& r : problem_results)
+        if (r.setting.integrator == kind) {
+          rebound.emplace_back(r.seconds, r.rebound_error);
+          chain_points.emplace_back(r.seconds, r.chain_error);
+        }
+      for (const BedResult& r : bed)
+        if (r.setting.integrator == kind && &r != finest) rupture.emplace_back(r.seconds, rupture_error(r));
+      md << fmt::format("| {} | {:.2f} | {:.2f} | {:.2f} |\n", kind, slope(rebound), slope(chain_points), slope(rupture));
+    }
+    md << "\n## (c) A granular gas over the vibrating wall\n\n"
+          "`data/scenes/granular_gas.toml` (4096 particles, solid fraction 0.065, 0.5 m/s, wall at A = 11.25 d, "
+          "f = 100 Hz), 0.2 periods, sampled every 1e-4 s, against a fixed run at t_c/400. Errors: the largest "
+          "over the samples. The trajectories are chaotic: beyond the step's own error every run differs from the "
+          "reference by the same amount, so runs whose errors match are equally accurate.\n\n"
+          "| integrator | setting | wall s | COM error (d) | T_g error (rel.) | share of particle-steps taken ballistically |\n"
+          "| --- | --- | --- | --- | --- | --- |\n";
+    for (const GasResult& r : gas)
+      md << fmt::format("| {} | {} | {:.2f} | {} | {} | {:.3f} |\n", r.setting.integrator, r.setting.label, r.seconds,
+                        sci(r.com_error_d), sci(r.temperature_error), r.saved_fraction);
     md << "\n";
   }
   std::printf("wrote %s and %s\n", md_path.string().c_str(), csv_path.string().c_str());
