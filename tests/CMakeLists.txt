@@ -16,6 +16,8 @@ dem_add_test(test_scene test_main.cpp test_scene.cpp)
 dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 target_link_libraries(test_run_writer PRIVATE HDF5::HDF5)  # reads the files back through the C API
 dem_add_test(test_cli test_main.cpp test_cli.cpp)
+# Physics checks and hard cases written once over the integrator kinds (integrator_kinds.hpp).
+dem_add_test(test_integrators_shared test_main.cpp test_integrators_shared.cpp)
 
 # The paper's scene for 0.05 periods (issue 2, point 2), then checks on the file with h5py
 # and h5dump.
