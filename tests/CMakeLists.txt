@@ -18,6 +18,12 @@ target_link_libraries(test_run_writer PRIVATE HDF5::HDF5)  # reads the files bac
 dem_add_test(test_cli test_main.cpp test_cli.cpp)
 # Physics checks and hard cases written once over the integrator kinds (integrator_kinds.hpp).
 dem_add_test(test_integrators_shared test_main.cpp test_integrators_shared.cpp)
+dem_add_test(test_hard_cases test_main.cpp test_hard_cases.cpp)
+if(DEM_SANITIZE)
+  # The 1000-particle column (3e8 particle-steps) takes 170 s under the sanitizers: run a
+  # tenth of its time there (test_hard_cases.cpp, case e).
+  target_compile_definitions(test_hard_cases PRIVATE DEM_TEST_SHORT)
+endif()
 
 # The paper's scene for 0.05 periods (issue 2, point 2), then checks on the file with h5py
 # and h5dump.
