@@ -24,6 +24,9 @@ if(DEM_SANITIZE)
   # tenth of its time there (test_hard_cases.cpp, case e).
   target_compile_definitions(test_hard_cases PRIVATE DEM_TEST_SHORT)
 endif()
+# The scenes of tests/data/trouble/ through `dem run`; reads the files through the C API.
+dem_add_test(test_numerical_trouble test_main.cpp test_numerical_trouble.cpp)
+target_link_libraries(test_numerical_trouble PRIVATE HDF5::HDF5)
 
 # The paper's scene for 0.05 periods (issue 2, point 2), then checks on the file with h5py
 # and h5dump.
