@@ -18,8 +18,9 @@ double wrap(double coordinate, double length) {
 }
 
 int cell_index_along(double coordinate, double origin, double cell_size, int cell_count) {
-  const int c = static_cast<int>((coordinate - origin) / cell_size);
-  return std::clamp(c, 0, cell_count - 1);
+  // Clamped as a double first: a far particle's index must not overflow the int.
+  const double c = std::floor((coordinate - origin) / cell_size);
+  return static_cast<int>(std::clamp(c, 0.0, static_cast<double>(cell_count - 1)));
 }
 
 }  // namespace
@@ -79,7 +80,12 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
   }
   const int ncx = static_cast<int>(lx / cell_min_size_m_);
   const int ncy = static_cast<int>(ly / cell_min_size_m_);
-  const int ncz = static_cast<int>((z_max - z_min) / cell_min_size_m_) + 1;
+  // Cells in z cover the particles' slab; above a cap (8 cells per particle, in the whole
+  // grid) the last layer absorbs the rest: still correct (pairs are tested by distance), only
+  // slower, and a particle far above the bed cannot make the grid huge.
+  const double cells_needed = (z_max - z_min) / cell_min_size_m_ + 1.0;
+  const double cap = std::max(1.0, (8.0 * static_cast<double>(n) + 1024.0) / (static_cast<double>(ncx) * ncy));
+  const int ncz = static_cast<int>(std::min(cells_needed, cap));
   const double cx_size = lx / ncx;
   const double cy_size = ly / ncy;
   const double cz_size = cell_min_size_m_;

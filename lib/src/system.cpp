@@ -183,6 +183,23 @@ void System::rebuild_neighbors() {
                                      particles_.id[i], time_s_, x.x, x.y, x.z, v.x, v.y, v.z),
                          time_s_);
   }
+  // A rebuild is due once a displacement exceeds skin/2; if one is beyond the whole skin,
+  // the particle moved more than skin/2 within a single step, and could have passed a
+  // neighbour outside the list unseen: the trajectory cannot be trusted.
+  const auto& reference = neighbors_.reference_positions();
+  if (reference.size() == particles_.size()) {
+    const double skin = scene_.skin_m;
+    for (std::size_t i = 0; i < particles_.size(); ++i) {
+      const double moved = norm(particles_.position[i] - reference[i]);
+      if (moved > skin) {
+        throw NumericalError(fmt::format("particle {} moved {:.4g} m since the last neighbour rebuild, more than the "
+                                         "skin {:.4g} m: it crossed more than half the skin in one step (speed {:.4g} "
+                                         "m/s), so a contact may have been missed, at t = {:.9g} s",
+                                         particles_.id[i], moved, skin, norm(particles_.velocity[i]), time_s_),
+                             time_s_);
+      }
+    }
+  }
   neighbors_.build(particles_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
