@@ -85,29 +85,10 @@ struct MultirateStep {
   static constexpr double column_energy_gain_tolerance = FixedStep::column_energy_gain_tolerance;
 };
 
-struct HybridStep {
+// The hybrid integrator steps its islands with the multirate scheme: the same bounds.
+struct HybridStep : MultirateStep {
   static constexpr IntegratorKind kind = IntegratorKind::hybrid;
   static constexpr const char* name = "hybrid";
-  // Bounds of the fixed step where the check exercises the macro step alone (linear contacts,
-  // walls: the same velocity Verlet at the same step; measured to pass), except the JKR
-  // oscillation, whose bound follows from the sub-step error control (below).
-  static constexpr double jkr_work_tolerance = FixedStep::jkr_work_tolerance;
-  static constexpr double jkr_oscillation_energy_tolerance = FixedStep::jkr_oscillation_energy_tolerance;
-  // Undamped JKR oscillation: the adaptive sub-steps are not symplectic (their length
-  // varies), so the energy error accumulates rather than staying bounded. The error control
-  // keeps each sub-step's position error below tolerance * L (L: the JKR range) under a force
-  // of at most F_c, so over N sub-steps |E(t) - E(0)| <= N F_c tolerance L (linear
-  // accumulation of the per-step bound). Measured at tolerance 1e-6: 7.6e-20 J over 12
-  // oscillations, about 1.4e-3 W (the fixed step: 3.6e-5 W; at tolerance 1e-8, 1.25e-5 W).
-  static double jkr_oscillation_energy_bound(const Integrator& integrator, const HertzJkr& law, double) {
-    double substeps = 0.0;
-    for (const auto& [name, value] : integrator.report())
-      if (name == "jkr_substeps") substeps = value;
-    const double range = law.zero_load_overlap() - law.rupture_overlap();
-    return substeps * law.pull_off_force() * integrator_tolerance(integrator) * range;
-  }
-  static constexpr double gas_energy_tolerance = FixedStep::gas_energy_tolerance;
-  static constexpr double column_energy_gain_tolerance = FixedStep::column_energy_gain_tolerance;
 };
 
 // Every kind make_integrator builds: each TEST_CASE_TEMPLATE over this list runs for all.

@@ -55,6 +55,33 @@ inline void add_cohesion(Scene& s, JkrDamping damping, RuptureCriterion rupture 
   s.jkr = jkr;
 }
 
-inline ParticleSpec particle(Vec3 x, Vec3 v = {}, std::uint32_t material = 0) { return {x, v, material}; }
+inline ParticleSpec particle(Vec3 x, Vec3 v = {}, std::uint32_t material = 0) { return {x, v, material, false}; }
+
+// Two equal particles on the x axis approaching head-on with relative speed v_rel, with a
+// gap between their surfaces.
+inline Scene head_on_pair(Scene s, double v_rel, std::uint32_t material, double gap_m) {
+  const double c = 0.5 * s.x_length_m;
+  const double half = 0.5 * (kDiameter + gap_m);
+  s.particles = {particle({c - half, c, c}, {0.5 * v_rel, 0, 0}, material),
+                 particle({c + half, c, c}, {-0.5 * v_rel, 0, 0}, material)};
+  return s;
+}
+
+// The paper's step: t_c/50 of the linear pair contact (m* = m/2, e = 0.9), 3.17e-8 s.
+inline double paper_step() {
+  const double m_star = 0.5 * paper_mass();
+  const double k = paper_stiffness();
+  return linear_contact_time(k, linear_damping_for_restitution(0.9, m_star, k), m_star) / 50.0;
+}
+
+// For a two-particle scene along x: relative velocity (> 0 separating) and centre distance.
+template <class SystemT>
+double relative_velocity_x(const SystemT& sys) {
+  return sys.particles().velocity[1].x - sys.particles().velocity[0].x;
+}
+template <class SystemT>
+double centre_distance(const SystemT& sys) {
+  return sys.particles().position[1].x - sys.particles().position[0].x;
+}
 
 }  // namespace dem::test

@@ -1,4 +1,6 @@
-// Dynamics of the fixed-step engine against analytic results and conservation laws.
+// Dynamics of the fixed-step engine against analytic results and conservation laws: what is
+// specific to velocity Verlet or to the engine's bookkeeping. The physics checks every
+// integrator must pass are written once in tests/test_integrators_shared.cpp.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -13,94 +15,6 @@
 using namespace dem;
 using namespace dem::test;
 
-namespace {
-
-// Two equal particles on the x axis approaching head-on with relative speed v_rel.
-Scene head_on_pair(Scene s, double v_rel, std::uint32_t material, double gap_m) {
-  const double c = 0.5 * s.x_length_m;
-  const double half = 0.5 * (kDiameter + gap_m);
-  s.particles = {particle({c - half, c, c}, {0.5 * v_rel, 0, 0}, material),
-                 particle({c + half, c, c}, {-0.5 * v_rel, 0, 0}, material)};
-  return s;
-}
-
-double relative_velocity_x(const System& sys) {
-  return sys.particles().velocity[1].x - sys.particles().velocity[0].x;  // > 0 separating
-}
-// The paper's step: t_c/50 of the linear pair contact (m* = m/2, e = 0.9), 3.17e-8 s.
-double paper_step() {
-  const double m_star = 0.5 * paper_mass();
-  const double k = paper_stiffness();
-  return linear_contact_time(k, linear_damping_for_restitution(0.9, m_star, k), m_star) / 50.0;
-}
-
-double centre_distance(const System& sys) {
-  return sys.particles().position[1].x - sys.particles().position[0].x;
-}
-
-}  // namespace
-
-TEST_CASE("binary linear collision gives the scene's restitution at dt = t_c/50") {
-  const double v_rel = 0.1;  // m/s, a typical bed impact speed
-  Scene scene = head_on_pair(empty_box(0.9), v_rel, 0, 1e-3 * kDiameter);
-  System sys(scene);
-  const double dt = sys.default_time_step();
-  CHECK(dt == doctest::Approx(1.5868e-6 / 50.0).epsilon(1e-4));
-  VelocityVerlet verlet(dt);
-  // Run until the pair has touched and separated again.
-  bool touched = false;
-  for (int k = 0; k < 100000; ++k) {
-    verlet.step(sys);
-    const double r = centre_distance(sys);
-    if (r < kDiameter) touched = true;
-    if (touched && r > kDiameter) break;
-  }
-  REQUIRE(touched);
-  const double e = relative_velocity_x(sys) / v_rel;
-  // 0.1% is the issue's bound; the discretisation error of the contact's start and end
-  // (at most one step of t_c/50 each) must stay inside it.
-  CHECK(std::abs(e - 0.9) < 0.9e-3);
-  MESSAGE("restitution at dt = t_c/50: " << e);
-}
-
-TEST_CASE("undamped head-on JKR collision sticks below and separates above the sticking velocity") {
-  // Sticking velocity of the undamped law with force-minimum rupture: sqrt(2 W / m*),
-  // W = 5.5801e-17 J (DESIGN.md), 5.331e-4 m/s. A 2% margin on either side: the fixed
-  // step (t_c/50 of the linear contact, 1/570 of the JKR oscillation period) locates touch
-  // and rupture within one step, an energy error of about F_c v dt ~ 1% of W.
-  const double v_stick = 5.331e-4;
-  for (const double factor : {0.98, 1.02}) {
-    CAPTURE(factor);
-    Scene scene = empty_box();
-    add_cohesion(scene, JkrDamping::none);
-    scene = head_on_pair(scene, factor * v_stick, 1, 1e-9);
-    System sys(scene);
-    REQUIRE(sys.bonds() != nullptr);
-    VelocityVerlet verlet(paper_step());
-    // JKR oscillation period at zero load is ~2e-5 s; 4e-4 s covers many oscillations.
-    for (double t = 0.0; t < 4e-4; t += verlet.step(sys)) {
-    }
-    const auto events = sys.bonds()->events();
-    REQUIRE(events.size() >= 1);
-    CHECK(events[0].kind == graph::BondEventKind::formed);
-    if (factor < 1.0) {
-      CHECK(sys.bonds()->bond_count() == 1);
-      CHECK(events.size() == 1);
-      CHECK(centre_distance(sys) < kDiameter + 1e-8);
-    } else {
-      CHECK(sys.bonds()->bond_count() == 0);
-      REQUIRE(events.size() == 2);
-      CHECK(events[1].kind == graph::BondEventKind::ruptured);
-      CHECK(relative_velocity_x(sys) > 0.0);
-      // Energy balance: (1/2) m* v_out^2 = (1/2) m* v_in^2 - W, to the same 2% of W.
-      const double m_star = 0.5 * paper_mass();
-      const double w = 0.5 * m_star * v_stick * v_stick;
-      const double v_in = factor * v_stick;
-      const double v_out = relative_velocity_x(sys);
-      CHECK(std::abs(0.5 * m_star * (v_in * v_in - v_out * v_out) - w) < 0.02 * w);
-    }
-  }
-}
 
 namespace {
 
@@ -184,45 +98,6 @@ TEST_CASE("a particle bouncing on the elastic wall at rest keeps its energy; the
   MESSAGE("phase-averaged bounce energy error: " << coarse << " at t_c/50, " << fine << " at t_c/100");
   CHECK(coarse < 5e-3);
   CHECK(2.0 * fine <= coarse);
-}
-
-TEST_CASE("momentum is conserved in a periodic box without walls or gravity") {
-  Scene scene = empty_box(0.9);
-  std::mt19937_64 rng(12345);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  // A dense-ish granular gas on a jittered lattice: 10 x 10 x 6 particles, spacing 1.5 d
-  // in x, y... packing so that collisions, also across the periodic boundaries, happen.
-  for (int k = 0; k < 6; ++k)
-    for (int j = 0; j < 13; ++j)
-      for (int i = 0; i < 13; ++i) {
-        const Vec3 x{(i + 0.5) * scene.x_length_m / 13.0, (j + 0.5) * scene.y_length_m / 13.0, (k + 0.5) * 1.5 * kDiameter};
-        const Vec3 v{0.2 * (unit(rng) - 0.5), 0.2 * (unit(rng) - 0.5), 0.2 * (unit(rng) - 0.5)};
-        scene.particles.push_back(particle(x, v));
-      }
-  System sys(scene);
-  const auto momentum = [&] {
-    Vec3 p{};
-    double scale = 0.0;
-    for (std::size_t i = 0; i < sys.particles().size(); ++i) {
-      p += sys.particles().velocity[i] * (1.0 / sys.particles().inverse_mass[i]);
-      scale += norm(sys.particles().velocity[i]) / sys.particles().inverse_mass[i];
-    }
-    return std::pair{p, scale};
-  };
-  const auto [p0, scale0] = momentum();
-  VelocityVerlet verlet(sys.default_time_step());
-  std::size_t contacts_seen = 0;
-  for (int k = 0; k < 20000; ++k) {
-    verlet.step(sys);
-    if (k % 20 == 0)
-      for (const auto& term : sys.pair_terms()) contacts_seen += term->count_contacts(sys.particles(), sys.images());
-  }
-  const auto [p1, scale1] = momentum();
-  CHECK(contacts_seen > 100);  // the gas did collide
-  // Pair forces are applied as +f and -f, so momentum changes only by round-off:
-  // ~1e-16 per step relative, 2e4 steps -> well under 1e-12 of sum m|v|.
-  CHECK(norm(p1 - p0) <= 1e-12 * scale0);
-  MESSAGE("momentum change / sum m|v| = " << norm(p1 - p0) / scale0);
 }
 
 TEST_CASE("a scene without cohesive particles builds no bond network and no JKR term") {

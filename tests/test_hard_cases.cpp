@@ -31,20 +31,6 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 constexpr double kG = 9.81;
 
-Scene head_on_pair(Scene s, double v_rel, std::uint32_t material, double gap_m) {
-  const double c = 0.5 * s.x_length_m;
-  const double half = 0.5 * (kDiameter + gap_m);
-  s.particles = {particle({c - half, c, c}, {0.5 * v_rel, 0, 0}, material),
-                 particle({c + half, c, c}, {-0.5 * v_rel, 0, 0}, material)};
-  return s;
-}
-
-double paper_step() {
-  const double m_star = 0.5 * paper_mass();
-  const double k = paper_stiffness();
-  return linear_contact_time(k, linear_damping_for_restitution(0.9, m_star, k), m_star) / 50.0;
-}
-
 bool all_finite(const System& sys) {
   const ParticleArrays& p = sys.particles();
   for (std::size_t i = 0; i < p.size(); ++i) {

@@ -1,6 +1,5 @@
 // The physics checks every integrator must pass, written once over the integrator kinds
-// (tests/integrator_kinds.hpp) and run through make_integrator. The same checks for the
-// velocity-Verlet class directly are in tests/test_dynamics.cpp.
+// (tests/integrator_kinds.hpp) and run through make_integrator.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -17,30 +16,6 @@
 using namespace dem;
 using namespace dem::test;
 
-namespace {
-
-// Two equal particles on the x axis approaching head-on with relative speed v_rel.
-Scene head_on_pair(Scene s, double v_rel, std::uint32_t material, double gap_m) {
-  const double c = 0.5 * s.x_length_m;
-  const double half = 0.5 * (kDiameter + gap_m);
-  s.particles = {particle({c - half, c, c}, {0.5 * v_rel, 0, 0}, material),
-                 particle({c + half, c, c}, {-0.5 * v_rel, 0, 0}, material)};
-  return s;
-}
-
-double relative_velocity_x(const System& sys) {
-  return sys.particles().velocity[1].x - sys.particles().velocity[0].x;  // > 0 separating
-}
-double centre_distance(const System& sys) { return sys.particles().position[1].x - sys.particles().position[0].x; }
-
-// The paper's step: t_c/50 of the linear pair contact (m* = m/2, e = 0.9), 3.17e-8 s.
-double paper_step() {
-  const double m_star = 0.5 * paper_mass();
-  const double k = paper_stiffness();
-  return linear_contact_time(k, linear_damping_for_restitution(0.9, m_star, k), m_star) / 50.0;
-}
-
-}  // namespace
 
 TEST_CASE_TEMPLATE("binary linear collision gives the scene's restitution at the default step", K,
                    DEM_INTEGRATOR_KINDS) {

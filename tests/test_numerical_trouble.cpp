@@ -3,6 +3,8 @@
 // particles and the time, and leave a readable HDF5 file marked incomplete (complete = 0,
 // every /series dataset of the same length >= 1), read back here through the HDF5 C API.
 #include <doctest/doctest.h>
+
+#include "run_dem.hpp"
 #include <hdf5.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -20,37 +22,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
+using dem::test::run_dem;
+using dem::test::shell_quote;
 
-std::string env(const char* name) {
-  const char* v = std::getenv(name);
-  REQUIRE_MESSAGE(v != nullptr, std::string(name) << " must be set (ctest sets it)");
-  return v;
-}
-
-std::string quote(const std::string& s) { return "'" + s + "'"; }
-
-Result run(const std::string& args) {
-  const std::string command = quote(env("DEM_EXE")) + " " + args + " 2>&1";
-  Result r;
-  FILE* pipe = popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe)) r.output += buffer.data();
-  const int raw = pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
-
-fs::path scene_file(const std::string& name) { return fs::path(env("DEM_SOURCE_DIR")) / "tests" / "data" / "trouble" / name; }
+fs::path scene_file(const std::string& name) { return fs::path(dem::test::environment("DEM_SOURCE_DIR")) / "tests" / "data" / "trouble" / name; }
 
 fs::path scratch_file(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("dem_test_trouble_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const fs::path file = dir / name;
+  const fs::path file = dem::test::scratch_directory("trouble") / name;
   fs::remove(file);
   return file;
 }
@@ -119,7 +97,7 @@ FileSummary read_file(const fs::path& path) {
 // The checks every trouble scene shares; returns the time the message names.
 double check_stopped_with_incomplete_file(const std::string& scene, const fs::path& out,
                                           const std::vector<std::string>& must_mention) {
-  const Result r = run("run " + quote(scene_file(scene).string()) + " --quiet --out " + quote(out.string()));
+  const auto r = run_dem("run " + shell_quote(scene_file(scene).string()) + " --quiet --out " + shell_quote(out.string()));
   CAPTURE(r.output);
   CHECK(r.status == 1);
   CHECK(r.output.find("numerical trouble") != std::string::npos);

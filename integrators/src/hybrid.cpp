@@ -22,7 +22,7 @@ std::vector<std::pair<std::string, double>> Hybrid::report() const {
   return r;
 }
 
-void Hybrid::classify(const System& system, double d) {
+void Hybrid::classify(const System& system, double d_interval) {
   const ParticleArrays& p = system.particles();
   const std::size_t n = p.size();
   const double g = system.has_gravity() ? norm(system.gravity()) : 0.0;
@@ -33,8 +33,8 @@ void Hybrid::classify(const System& system, double d) {
   // S: a wall bounce adds at most 2 U0; an oblique collision of equal masses can raise a
   // speed by up to sqrt(2) (|v1'|^2 <= |v1|^2 + |v2|^2); the factor 2 allows two of them
   // within the interval (an interval is shorter than two contact durations).
-  const double speed_bound = 2.0 * (fastest + 2.0 * wall_speed) + g * d;
-  const double wall_top = wall ? wall->motion().highest_position(system.time(), system.time() + d) : 0.0;
+  const double speed_bound = 2.0 * (fastest + 2.0 * wall_speed) + g * d_interval;
+  const double wall_top = wall ? wall->motion().highest_position(system.time(), system.time() + d_interval) : 0.0;
   const TopWall* top = system.top_wall();
   const auto& reference = system.neighbor_search().reference_positions();
   const double half_skin = 0.5 * system.scene().skin_m;
@@ -45,8 +45,8 @@ void Hybrid::classify(const System& system, double d) {
   for (const std::uint32_t i : system.cohesive_particles()) free_[i] = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (!free_[i]) continue;
-    const double own = norm(p.velocity[i]) + g * d;  // s_i
-    const double travel = own * d;
+    const double own = norm(p.velocity[i]) + g * d_interval;  // s_i
+    const double travel = own * d_interval;
     bool is_free = norm(p.position[i] - reference[i]) + travel < half_skin;
     if (wall) is_free = is_free && p.position[i].z - p.radius[i] - wall_top > travel;
     if (top) is_free = is_free && top->z() - (p.position[i].z + p.radius[i]) > travel;
@@ -59,32 +59,26 @@ void Hybrid::classify(const System& system, double d) {
   for (bool changed = true; changed;) {
     changed = false;
     for (const auto& term : system.pair_terms()) {
-      const PairList& list = *term->pair_list();
       const double cd = term->contact_distance();
-      for (std::size_t r = 0; r < list.row_count(); ++r) {
-        const std::uint32_t i = list.row_particle[r];
-        for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
-          const std::uint32_t code = list.neighbor[k];
-          const std::uint32_t j = code & kNeighborIndexMask;
-          const bool checked = check && (was_free_[i] || was_free_[j]);
-          if (!free_[i] && !free_[j] && !checked) continue;
-          const double gap =
-              norm(p.position[i] - (p.position[j] + system.images().shift[code >> kNeighborIndexBits])) - cd;
-          if (checked && gap < 0.0) ++hybrid_stats_.certification_failures;
-          bool keep_i = free_[i], keep_j = free_[j];
-          if (gap <= 0.0) {
-            keep_i = keep_j = false;
-          } else if (free_[i] && free_[j]) {
-            keep_i = keep_j = gap > norm(p.velocity[i] - p.velocity[j]) * d;
-          } else {
-            if (free_[i]) keep_i = gap > (norm(p.velocity[i]) + g * d + speed_bound) * d;
-            if (free_[j]) keep_j = gap > (norm(p.velocity[j]) + g * d + speed_bound) * d;
-          }
-          if (keep_i != static_cast<bool>(free_[i]) || keep_j != static_cast<bool>(free_[j])) changed = true;
-          free_[i] = keep_i;
-          free_[j] = keep_j;
+      for_each_listed_pair(*term->pair_list(), p.position.data(), system.images(), [&](const ListedPair& pair) {
+        const std::uint32_t i = pair.i, j = pair.j;
+        const bool checked = check && (was_free_[i] || was_free_[j]);
+        if (!free_[i] && !free_[j] && !checked) return;
+        const double gap = norm(pair.d) - cd;
+        if (checked && gap < 0.0) ++hybrid_stats_.certification_failures;
+        bool keep_i = free_[i], keep_j = free_[j];
+        if (gap <= 0.0) {
+          keep_i = keep_j = false;
+        } else if (free_[i] && free_[j]) {
+          keep_i = keep_j = gap > norm(p.velocity[i] - p.velocity[j]) * d_interval;
+        } else {
+          if (free_[i]) keep_i = gap > (norm(p.velocity[i]) + g * d_interval + speed_bound) * d_interval;
+          if (free_[j]) keep_j = gap > (norm(p.velocity[j]) + g * d_interval + speed_bound) * d_interval;
         }
-      }
+        if (keep_i != static_cast<bool>(free_[i]) || keep_j != static_cast<bool>(free_[j])) changed = true;
+        free_[i] = keep_i;
+        free_[j] = keep_j;
+      });
     }
     check = false;  // count failures once
   }

@@ -50,27 +50,20 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
     const HertzJkr& law = term->law();
     const double range = law.zero_load_overlap() - law.rupture_overlap();
     jkr_range_m_ = std::min(jkr_range_m_, range);
-    const PairList& list = *term->list();
     const auto& states = term->pair_states();
-    for (std::size_t r = 0; r < list.row_count(); ++r) {
-      const std::uint32_t i = list.row_particle[r];
-      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
-        const std::uint32_t code = list.neighbor[k];
-        const std::uint32_t j = code & kNeighborIndexMask;
-        const Vec3 image = system.images().shift[code >> kNeighborIndexBits];
-        bool active = states[k].bonded;
-        if (!active) {
-          // Able to touch within the interval: the gap closes at most at the relative speed
-          // (the JKR accelerations change it by far less than the range L over one macro
-          // step: F_c/m * H^2 ~ 1e-13 m), with the range as margin.
-          const double gap = norm(particles.position[i] - (particles.position[j] + image)) -
-                             law.contact_distance() - law.touch_tolerance();
-          const double closing = norm(particles.velocity[i] - particles.velocity[j]);
-          active = gap <= 2.0 * closing * interval_s + range;
-        }
-        if (active) pairs_.push_back({term, k, slot(i), slot(j), image});
+    for_each_listed_pair(*term->list(), particles.position.data(), system.images(), [&](const ListedPair& pair) {
+      bool active = states[pair.k].bonded;
+      if (!active) {
+        // Able to touch within the interval: the gap closes at most at the relative speed
+        // (the JKR accelerations change it by far less than the range L over one macro
+        // step: F_c/m * H^2 ~ 1e-13 m), with the range as margin.
+        const double gap = norm(pair.d) - law.contact_distance() - law.touch_tolerance();
+        const double closing = norm(particles.velocity[pair.i] - particles.velocity[pair.j]);
+        active = gap <= 2.0 * closing * interval_s + range;
       }
-    }
+      if (active)
+        pairs_.push_back({term, pair.k, slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
+    });
   }
 }
 

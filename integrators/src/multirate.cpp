@@ -22,18 +22,11 @@ double Multirate::choose_macro_step(const System& system) const {
   // Linear pairs: the gap closes at most at the relative speed (uniform gravity cancels).
   for (const auto& term : system.pair_terms()) {
     if (term->cohesive()) continue;
-    const PairList& list = *term->pair_list();
     const double cd = term->contact_distance();
-    for (std::size_t r = 0; r < list.row_count(); ++r) {
-      const std::uint32_t i = list.row_particle[r];
-      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
-        const std::uint32_t code = list.neighbor[k];
-        const std::uint32_t j = code & kNeighborIndexMask;
-        const double gap = norm(p.position[i] - (p.position[j] + system.images().shift[code >> kNeighborIndexBits])) - cd;
-        const double closing = norm(p.velocity[i] - p.velocity[j]);
-        if (closing > 0.0) free_time = std::min(free_time, gap / closing);
-      }
-    }
+    for_each_listed_pair(*term->pair_list(), p.position.data(), system.images(), [&](const ListedPair& pair) {
+      const double closing = norm(p.velocity[pair.i] - p.velocity[pair.j]);
+      if (closing > 0.0) free_time = std::min(free_time, (norm(pair.d) - cd) / closing);
+    });
   }
   // The wall: the particle falls at most at |v_z| + g h_max, the wall rises at most at its top speed.
   if (const BottomWall* wall = system.bottom_wall()) {

@@ -366,17 +366,11 @@ void System::restrict_to(const std::vector<std::uint32_t>& active) {
   restricted_lists_.resize(pair_lists_.size());
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
     if (pair_terms_[c]->cohesive()) continue;  // tiny, and its pair states follow the full list
-    const PairList& full = pair_lists_[c];
     PairList& kept = restricted_lists_[c];
     kept.clear();
-    for (std::size_t r = 0; r < full.row_count(); ++r) {
-      const std::uint32_t i = full.row_particle[r];
-      if (!is_active[i]) continue;
-      for (std::uint32_t k = full.row_begin[r]; k < full.row_begin[r + 1]; ++k) {
-        const std::uint32_t code = full.neighbor[k];
-        if (is_active[code & kNeighborIndexMask]) kept.add(i, code & kNeighborIndexMask, code >> kNeighborIndexBits);
-      }
-    }
+    for_each_listed_pair(pair_lists_[c], particles_.position.data(), neighbors_.images(), [&](const ListedPair& p) {
+      if (is_active[p.i] && is_active[p.j]) kept.add(p.i, p.j, p.image);
+    });
     pair_terms_[c]->attach(kept, particles_);
   }
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m, &active_);

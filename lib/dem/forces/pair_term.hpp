@@ -41,26 +41,15 @@ class PairTermBase {
   virtual double potential_energy(const ParticleArrays& particles, const PeriodicImages& images) const = 0;
 };
 
-// Visits every pair of `list` within the law's reach: body(k, i, j, unit normal n_ij,
-// distance r, pair vector d). One traversal for forces and for observables.
+// Visits every pair of `list` within the law's reach: body(k, i, j, pair vector d, r^2).
+// One traversal for forces and for observables.
 template <class Law, class States, class Body>
 inline void for_each_pair_in_reach(const Law& law, const PairList& list, States& states,
                                    const ParticleArrays& particles, const PeriodicImages& images, Body&& body) {
-  const Vec3* x = particles.position.data();
-  const std::size_t rows = list.row_count();
-  for (std::size_t r = 0; r < rows; ++r) {
-    const std::uint32_t i = list.row_particle[r];
-    const Vec3 xi = x[i];
-    const std::uint32_t end = list.row_begin[r + 1];
-    for (std::uint32_t k = list.row_begin[r]; k < end; ++k) {
-      const std::uint32_t code = list.neighbor[k];
-      const std::uint32_t j = code & kNeighborIndexMask;
-      const Vec3 d = xi - (x[j] + images.shift[code >> kNeighborIndexBits]);
-      const double r2 = norm_squared(d);
-      if (r2 >= law.reach_squared(states(k))) continue;
-      body(k, i, j, d, r2);
-    }
-  }
+  for_each_listed_pair(list, particles.position.data(), images, [&](const ListedPair& p) {
+    const double r2 = norm_squared(p.d);
+    if (r2 < law.reach_squared(states(p.k))) body(p.k, p.i, p.j, p.d, r2);
+  });
 }
 
 template <class Law>

@@ -53,4 +53,31 @@ struct PairList {
   std::size_t row_count() const { return row_particle.size(); }
 };
 
+// One pair of a list as a traversal sees it.
+struct ListedPair {
+  std::uint32_t k;   // the pair's index in the list (for per-pair state)
+  std::uint32_t i;   // particle indices
+  std::uint32_t j;
+  unsigned image;    // periodic image code of j (PeriodicImages)
+  Vec3 d;            // r_i - (r_j + image shift)
+};
+
+// Visits every pair of a list: the one traversal of a pair list; the force loops, the
+// integrators' pair scans and the restricted lists all build on it.
+template <class Body>
+inline void for_each_listed_pair(const PairList& list, const Vec3* position, const PeriodicImages& images, Body&& body) {
+  const std::size_t rows = list.row_count();
+  for (std::size_t r = 0; r < rows; ++r) {
+    const std::uint32_t i = list.row_particle[r];
+    const Vec3 xi = position[i];
+    const std::uint32_t end = list.row_begin[r + 1];
+    for (std::uint32_t k = list.row_begin[r]; k < end; ++k) {
+      const std::uint32_t code = list.neighbor[k];
+      const std::uint32_t j = code & kNeighborIndexMask;
+      const unsigned image = code >> kNeighborIndexBits;
+      body(ListedPair{k, i, j, image, xi - (position[j] + images.shift[image])});
+    }
+  }
+}
+
 }  // namespace dem
