@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -369,19 +370,40 @@ int study_command(const StudyRequest& request) {
                           finest_fixed->seconds / e.adaptive->seconds);
     }
     md << "\n### What accuracy costs in time\n\n"
-          "Least-squares slope of log(error) against log(wall time) over each integrator's ladder (-1: halving the "
-          "error doubles the time; -2: it costs a factor sqrt(2)).\n\n"
-          "| integrator | (a) rebound error | (a) chain error | (b) first-rupture error |\n| --- | --- | --- | --- |\n";
-    for (const char* kind : {"fixed", "multirate", "hybrid"}) {
+          "Least-squares slope of log(error) against log(wall time) along each ladder (-1: halving the error doubles "
+          "the time; -2: it costs a factor 1.41). Each adaptive setting controls one error: the tolerance the JKR "
+          "sub-steps (problem set (a)), the macro step the bed's linear contacts (bed (b)); a slope along a ladder "
+          "that does not control an error is not shown.\n\n"
+          "| ladder | (a) rebound error | (a) chain error | (b) first-rupture error |\n| --- | --- | --- | --- |\n";
+    auto is_macro = [](const Setting& st) { return st.integrator == "multirate" && st.dt_s > 0.0; };
+    auto is_default_multirate = [](const Setting& st) {
+      return st.integrator == "multirate" && st.dt_s == 0.0 && st.tolerance == 1e-6;
+    };
+    struct Ladder {
+      const char* name;
+      std::function<bool(const Setting&)> member;
+      bool a, b;
+    };
+    const std::vector<Ladder> ladders = {
+        {"fixed, dt = t_c/25 ... t_c/3200", [](const Setting& st) { return st.integrator == "fixed"; }, true, true},
+        {"multirate, tolerance 1e-2 ... 1e-7 (macro t_c/50)",
+         [](const Setting& st) { return st.integrator == "multirate" && st.dt_s == 0.0; }, true, false},
+        {"hybrid, tolerance 1e-2 ... 1e-7 (macro t_c/50)", [](const Setting& st) { return st.integrator == "hybrid"; },
+         true, false},
+        {"multirate, macro step t_c/50 ... t_c/400 (tolerance 1e-6 ... 1e-8)",
+         [&](const Setting& st) { return is_macro(st) || is_default_multirate(st); }, false, true}};
+    for (const Ladder& l : ladders) {
       std::vector<std::pair<double, double>> rebound, chain_points, rupture;
       for (const ProblemResult& r : problem_results)
-        if (r.setting.integrator == kind) {
+        if (l.member(r.setting)) {
           rebound.emplace_back(r.seconds, r.rebound_error);
           chain_points.emplace_back(r.seconds, r.chain_error);
         }
       for (const BedResult& r : bed)
-        if (r.setting.integrator == kind && &r != finest) rupture.emplace_back(r.seconds, rupture_error(r));
-      md << fmt::format("| {} | {:.2f} | {:.2f} | {:.2f} |\n", kind, slope(rebound), slope(chain_points), slope(rupture));
+        if (l.member(r.setting) && &r != finest) rupture.emplace_back(r.seconds, rupture_error(r));
+      auto cell = [&](bool shown, double value) { return shown ? fmt::format("{:.2f}", value) : std::string("-"); };
+      md << fmt::format("| {} | {} | {} | {} |\n", l.name, cell(l.a, slope(rebound)), cell(l.a, slope(chain_points)),
+                        cell(l.b, slope(rupture)));
     }
     md << "\n## (c) A granular gas over the vibrating wall\n\n"
           "`data/scenes/granular_gas.toml` (4096 particles, solid fraction 0.065, 0.5 m/s, wall at A = 11.25 d, "
