@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "dem/integrators/integrator.hpp"
+#include "dem/integrators/multirate.hpp"
 #include "dem/io/run_writer.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/observables.hpp"
@@ -82,6 +83,15 @@ int run_command(const RunRequest& request) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
     return 1;
+  }
+
+  // The effective settings of an adaptive integrator (the resolved scene holds what was
+  // given; the ceiling of the macro step may be the integrator's default).
+  if (const auto* multirate = dynamic_cast<const Multirate*>(integrator.get())) {
+    writer->set_attribute("integrator_base_dt", multirate->settings().base_step_s);
+    writer->set_attribute("integrator_max_dt", multirate->settings().max_step_s);
+    writer->set_attribute("integrator_tolerance", multirate->settings().substeps.tolerance);
+    writer->set_attribute("integrator_min_dt", multirate->settings().substeps.min_step_s);
   }
 
   const auto wall_start = std::chrono::steady_clock::now();
