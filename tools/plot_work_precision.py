@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Plots docs/work_precision.csv (written by `dem study work-precision`): error against wall
 time for each integrator, (a) the ARKODE problem set (rebound-velocity error) and (b) the
-paper's bed (first-rupture-time error).
+paper's bed (first-rupture-time error and event-state error).
 
 usage: plot_work_precision.py CSV PNG
 """
@@ -18,9 +18,10 @@ STYLE = {"fixed": ("tab:blue", "o"), "multirate": ("tab:orange", "s"), "hybrid":
 
 def main(csv_path, png_path):
     rows = list(csv.DictReader(open(csv_path)))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
     panels = [("a", "rebound_error", "(a) ARKODE set: max rebound-velocity error / v_in"),
-              ("b", "first_rupture_error_s", "(b) paper bed: first-rupture-time error (s)")]
+              ("b", "first_rupture_error_s", "(b) paper bed: first-rupture-time error (s)"),
+              ("b", "event_state_error", "(b) paper bed: event-state error (of the JKR range)")]
     for ax, (part, column, title) in zip(axes, panels):
         for kind, (color, marker) in STYLE.items():
             pts = [(float(r["seconds"]), float(r[column])) for r in rows

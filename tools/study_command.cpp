@@ -134,6 +134,9 @@ ProblemResult run_problems(const Setting& setting, const ProblemReference& ref) 
 struct BedResult {
   Setting setting;
   std::size_t events = 0;  // after t = 0
+  // Worst |overlap at the event - the event's criterion| / L over the events after t = 0:
+  // touch at -touch_tolerance, rupture at the rupture overlap; L = the JKR range.
+  double event_state_error = 0.0;
   double first_rupture_s = 0.0;
   double dissipated_j = 0.0;
   double com_over_d = 0.0;
@@ -151,7 +154,14 @@ BedResult run_bed(const Setting& setting, const std::string& scene_path) {
   BedResult r;
   r.setting = setting;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  for (const auto& e : system.bonds()->events()) r.events += e.time_s > 0.0;
+  const HertzJkr law(*pair_model(scene, scene.particles.back().material, scene.particles.back().material).jkr);
+  const double range = law.zero_load_overlap() - law.rupture_overlap();
+  for (const auto& e : system.bonds()->events()) {
+    if (e.time_s <= 0.0) continue;
+    ++r.events;
+    const double criterion = e.kind == graph::BondEventKind::formed ? -law.touch_tolerance() : law.rupture_overlap();
+    r.event_state_error = std::max(r.event_state_error, std::abs(e.overlap_m - criterion) / range);
+  }
   r.first_rupture_s = first_rupture({system.bonds()->events().begin(), system.bonds()->events().end()});
   r.dissipated_j = system.wall_work() - (system.mechanical_energy() - system.initial_mechanical_energy());
   double z = 0.0;
@@ -309,14 +319,14 @@ int study_command(const StudyRequest& request) {
   {
     std::ofstream csv(csv_path);
     csv << "part,integrator,setting,seconds,rebound_error,stick_mismatches,dimer_time_error_s,chain_error,"
-           "event_count_error,first_rupture_error_s,dissipated_relative_error,com_error_d\n";
+           "event_count_error,first_rupture_error_s,event_state_error,dissipated_relative_error,com_error_d\n";
     for (const ProblemResult& r : problem_results)
-      csv << fmt::format("a,{},{},{:.6g},{:.6g},{},{:.6g},{:.6g},,,,\n", r.setting.integrator, r.setting.label, r.seconds,
+      csv << fmt::format("a,{},{},{:.6g},{:.6g},{},{:.6g},{:.6g},,,,,\n", r.setting.integrator, r.setting.label, r.seconds,
                          r.rebound_error, r.stick_mismatches, r.dimer_time_error, r.chain_error);
     for (const BedResult& r : bed)
-      csv << fmt::format("b,{},{},{:.6g},,,,,{},{:.6g},{:.6g},{:.6g}\n", r.setting.integrator, r.setting.label, r.seconds,
-                         std::abs(static_cast<double>(r.events) - static_cast<double>(finest->events)),
-                         rupture_error(r),
+      csv << fmt::format("b,{},{},{:.6g},,,,,{},{:.6g},{:.6g},{:.6g},{:.6g}\n", r.setting.integrator, r.setting.label,
+                         r.seconds, std::abs(static_cast<double>(r.events) - static_cast<double>(finest->events)),
+                         rupture_error(r), r.event_state_error,
                          relative(r.dissipated_j, finest->dissipated_j), std::abs(r.com_over_d - finest->com_over_d));
   }
   const fs::path md_path = fs::path(request.docs_dir) / "work_precision.md";
@@ -345,12 +355,15 @@ int study_command(const StudyRequest& request) {
        << fmt::format("first rupture at {:.9e} s, {:.6e} J dissipated, COM {:.9f} d", finest->first_rupture_s,
                       finest->dissipated_j, finest->com_over_d)
        << "). Many-body trajectories are chaotic, so these are early-time observables.\n\n"
-          "| integrator | setting | wall s | event count error | first-rupture error (s) | dissipated energy error (rel.) | COM error (d) |\n"
-          "| --- | --- | --- | --- | --- | --- | --- |\n";
+          "Event state: the worst |overlap recorded at a bond event - the event's criterion| / L over the events "
+          "after t = 0 (touch at overlap 0, rupture at the rupture overlap -9.857e-10 m; L = 3.47e-9 m, the JKR "
+          "range): how far past its criterion the event log says each bond event happened.\n\n"
+          "| integrator | setting | wall s | event count error | first-rupture error (s) | event state error (of L) | dissipated energy error (rel.) | COM error (d) |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (const BedResult& r : bed)
-      md << fmt::format("| {} | {} | {:.2f} | {} | {} | {} | {} |\n", r.setting.integrator, r.setting.label, r.seconds,
+      md << fmt::format("| {} | {} | {:.2f} | {} | {} | {} | {} | {} |\n", r.setting.integrator, r.setting.label, r.seconds,
                         std::abs(static_cast<double>(r.events) - static_cast<double>(finest->events)),
-                        sci(rupture_error(r)),
+                        sci(rupture_error(r)), sci(r.event_state_error),
                         sci(relative(r.dissipated_j, finest->dissipated_j)),
                         sci(std::abs(r.com_over_d - finest->com_over_d)));
     md << "\n### Speed at equal first-rupture accuracy\n\n"
@@ -368,6 +381,24 @@ int study_command(const StudyRequest& request) {
                           e.adaptive->setting.integrator, e.adaptive->setting.label, sci(rupture_error(*e.adaptive)),
                           e.adaptive->seconds, sci(rupture_error(*finest_fixed)),
                           finest_fixed->seconds / e.adaptive->seconds);
+    }
+    md << "\n### Speed at equal event-state accuracy\n\n"
+          "The same comparison for the event state (the overlap the event log records against the criterion).\n\n"
+          "| adaptive run | its error (of L) | wall s | cheapest fixed run as accurate | its wall s | speed ratio |\n"
+          "| --- | --- | --- | --- | --- | --- |\n";
+    for (const BedResult& a : bed) {
+      if (a.setting.integrator == "fixed") continue;
+      const BedResult* match = nullptr;
+      for (const BedResult& f : bed)
+        if (f.setting.integrator == "fixed" && f.event_state_error <= a.event_state_error && (!match || f.seconds < match->seconds))
+          match = &f;
+      if (match)
+        md << fmt::format("| {} {} | {} | {:.2f} | {} | {:.2f} | {:.1f} |\n", a.setting.integrator, a.setting.label,
+                          sci(a.event_state_error), a.seconds, match->setting.label, match->seconds, match->seconds / a.seconds);
+      else
+        md << fmt::format("| {} {} | {} | {:.2f} | none in the ladder (finest fixed: {} of L) | | > {:.1f} |\n",
+                          a.setting.integrator, a.setting.label, sci(a.event_state_error), a.seconds,
+                          sci(finest_fixed->event_state_error), finest_fixed->seconds / a.seconds);
     }
     md << "\n### What accuracy costs in time\n\n"
           "Least-squares slope of log(error) against log(wall time) along each ladder (-1: halving the error doubles "
