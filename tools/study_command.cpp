@@ -154,7 +154,9 @@ BedResult run_bed(const Setting& setting, const std::string& scene_path) {
   BedResult r;
   r.setting = setting;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const HertzJkr law(*pair_model(scene, scene.particles.back().material, scene.particles.back().material).jkr);
+  std::uint32_t cohesive = 0;
+  while (!scene.materials[cohesive].cohesive) ++cohesive;  // the paper scene has one cohesive material
+  const HertzJkr law(*pair_model(scene, cohesive, cohesive).jkr);
   const double range = law.zero_load_overlap() - law.rupture_overlap();
   for (const auto& e : system.bonds()->events()) {
     if (e.time_s <= 0.0) continue;
