@@ -36,9 +36,10 @@ namespace {
 
 // ----------------------------------------------------------------------------------------
 // An insertion-ordered map for toml11's Table template parameter, so that tables (and so
-// the material indices) keep the order of appearance in the file. Linear search: scene
-// tables have a handful of keys. A list, so that references to values stay valid while
-// defaults are added (as with std::unordered_map, which toml11 uses by default).
+// the material indices) keep the order of appearance in the file. The entries live in a
+// list, so that references to values stay valid while defaults are added (as with
+// std::unordered_map, which toml11 uses by default); an index by key keeps look-ups
+// logarithmic, so that a hostile table of 10^5 keys costs no more than reading it.
 template <class K, class V>
 class OrderedMap {
  public:
@@ -58,6 +59,18 @@ class OrderedMap {
   OrderedMap(std::initializer_list<value_type> list) {
     for (const auto& e : list) insert(e);
   }
+  OrderedMap(const OrderedMap& other) : data_(other.data_) { reindex(); }
+  OrderedMap& operator=(const OrderedMap& other) {
+    if (this != &other) {
+      data_ = other.data_;
+      reindex();
+    }
+    return *this;
+  }
+  // Moving a std::list or std::map keeps iterators to its elements valid.
+  OrderedMap(OrderedMap&&) noexcept = default;
+  OrderedMap& operator=(OrderedMap&&) noexcept = default;
+  ~OrderedMap() = default;
 
   iterator begin() noexcept { return data_.begin(); }
   iterator end() noexcept { return data_.end(); }
@@ -67,16 +80,21 @@ class OrderedMap {
   const_iterator cend() const noexcept { return data_.end(); }
   size_type size() const noexcept { return data_.size(); }
   bool empty() const noexcept { return data_.empty(); }
-  void clear() noexcept { data_.clear(); }
+  void clear() noexcept {
+    data_.clear();
+    index_.clear();
+  }
 
   iterator find(const K& k) {
-    return std::find_if(data_.begin(), data_.end(), [&](const value_type& e) { return e.first == k; });
+    auto it = index_.find(k);
+    return it == index_.end() ? data_.end() : it->second;
   }
   const_iterator find(const K& k) const {
-    return std::find_if(data_.begin(), data_.end(), [&](const value_type& e) { return e.first == k; });
+    auto it = index_.find(k);
+    return it == index_.end() ? data_.end() : const_iterator(it->second);
   }
-  size_type count(const K& k) const { return find(k) == end() ? 0 : 1; }
-  bool contains(const K& k) const { return find(k) != end(); }
+  size_type count(const K& k) const { return index_.count(k); }
+  bool contains(const K& k) const { return index_.count(k) != 0; }
 
   V& at(const K& k) {
     auto it = find(k);
@@ -88,12 +106,7 @@ class OrderedMap {
     if (it == end()) throw std::out_of_range("OrderedMap::at: no such key");
     return it->second;
   }
-  V& operator[](const K& k) {
-    auto it = find(k);
-    if (it != end()) return it->second;
-    data_.emplace_back(k, V{});
-    return data_.back().second;
-  }
+  V& operator[](const K& k) { return emplace(k).first->second; }
 
   template <class KK, class... Args>
   std::pair<iterator, bool> emplace(KK&& k, Args&&... args) {
@@ -101,7 +114,9 @@ class OrderedMap {
     if (it != end()) return {it, false};
     data_.emplace_back(std::piecewise_construct, std::forward_as_tuple(std::forward<KK>(k)),
                        std::forward_as_tuple(std::forward<Args>(args)...));
-    return {std::prev(data_.end()), true};
+    const iterator last = std::prev(data_.end());
+    index_.emplace(last->first, last);
+    return {last, true};
   }
   template <class P>
   std::pair<iterator, bool> insert(const P& p) {
@@ -109,9 +124,10 @@ class OrderedMap {
   }
 
   size_type erase(const K& k) {
-    auto it = find(k);
-    if (it == end()) return 0;
-    data_.erase(it);
+    auto it = index_.find(k);
+    if (it == index_.end()) return 0;
+    data_.erase(it->second);
+    index_.erase(it);
     return 1;
   }
 
@@ -126,7 +142,13 @@ class OrderedMap {
   friend bool operator!=(const OrderedMap& a, const OrderedMap& b) { return !(a == b); }
 
  private:
+  void reindex() {
+    index_.clear();
+    for (auto it = data_.begin(); it != data_.end(); ++it) index_.emplace(it->first, it);
+  }
+
   container_type data_;
+  std::map<K, iterator> index_;
 };
 
 using Value = toml::basic_value<toml::discard_comments, OrderedMap, std::vector>;
