@@ -453,7 +453,7 @@ TEST_CASE("error messages: file, line, key, reason") {
       FAIL("expected a SceneError");
     } catch (const dem::SceneError& err) {
       CHECK(err.key().empty());
-      CHECK(err.reason() == "cannot open file");
+      CHECK(err.reason() == "cannot open file: No such file or directory");
     }
   }
   SUBCASE("TOML syntax error keeps toml11's line and column") {

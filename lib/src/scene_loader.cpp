@@ -1,19 +1,23 @@
 // Scene file (TOML) -> validated dem::Scene. See docs/scene.md for the schema.
 //
-// Steps: parse the text (toml11, tables kept in file order), apply the --set overrides to
-// the document tree, check every key against the schema (unknown keys, tables that are
-// not tables), then read and check every value into a Scene while writing each default
-// into the tree, and finally serialize the tree (in schema order) as the resolved scene.
+// Steps: check the text against the limits below (before toml11 sees it), parse it (toml11,
+// tables kept in file order), apply the --set overrides to the document tree, check every
+// key against the schema (unknown keys, tables that are not tables), then read and check
+// every value into a Scene while writing each default into the tree, and finally
+// serialize the tree (in schema order) as the resolved scene.
 #include "dem/scene/scene_loader.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <filesystem>
-#include <fstream>
 #include <initializer_list>
 #include <iterator>
 #include <limits>
@@ -26,6 +30,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <system_error>
 #include <toml.hpp>
 #include <tuple>
 #include <utility>
@@ -163,7 +168,40 @@ Value parse_toml(std::istream& in, const std::string& name) {
 constexpr const char* kSetSource = "--set";
 
 // ----------------------------------------------------------------------------------------
+// Limits (docs/scene.md, "Limits"). Within them any text is read in at most about 2 s and
+// 150 MB (a real scene in milliseconds); beyond them a scene is refused before it is parsed
+// or anything is allocated for it.
+
+// The text. toml11 3.7 reads 0.6 to 2 MB/s and keeps up to 250 bytes per value: 1 MiB of
+// the worst text costs 2 s and 150 MB. (An explicit list of 15 000 particles fits.)
+constexpr std::size_t kMaxSceneBytes = std::size_t{1} << 20;
+// toml11 recurses once per nested array or inline table, and a dotted key builds one table
+// per part: deep nesting would overflow the stack. The schema needs 3 and 3.
+constexpr std::size_t kMaxNesting = 16;
+constexpr std::size_t kMaxKeyParts = 8;
+// toml11 scans the whole line of every value it reads (for comments), so a line of n
+// values costs n times its length; bounding n keeps reading linear in the size.
+constexpr std::size_t kMaxValuesPerLine = 128;
+// What a scene may ask for.
+constexpr std::int64_t kMaxParticles = 10'000'000;  // lattice and list together
+constexpr std::size_t kMaxMaterials = 64;
+constexpr std::size_t kMaxNameBytes = 64;  // a material name
+constexpr std::size_t kMaxDescriptionBytes = 4096;
+constexpr double kMaxGridCells = 1e8;   // the neighbour cell grid at t = 0
+constexpr double kMaxSeriesRows = 1e7;  // rows of /series over the run
+constexpr double kMaxSnapshots = 1e5;   // snapshots over the run
+constexpr double kMaxSteps = 1e12;      // steps of a fixed integrator.dt over the run
+
+// ----------------------------------------------------------------------------------------
 // Small helpers.
+
+// `s` cut to at most `max_bytes` (at a UTF-8 character boundary) with "..." when cut.
+std::string abbreviate(std::string_view s, std::size_t max_bytes) {
+  if (s.size() <= max_bytes) return std::string(s);
+  std::size_t cut = max_bytes;
+  while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xC0) == 0x80) --cut;
+  return std::string(s.substr(0, cut)) + "...";
+}
 
 std::size_t edit_distance(std::string_view a, std::string_view b) {
   std::vector<std::size_t> row(b.size() + 1);
@@ -180,11 +218,16 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
   return row[b.size()];
 }
 
-// The candidate closest to `word` within edit distance 2, if any.
+// The candidate closest to `word` within edit distance 2, if any. Candidates whose length
+// differs by more than 2 cannot be that close, which keeps a long word cheap.
 std::optional<std::string> closest(std::string_view word, const std::vector<std::string>& candidates) {
+  constexpr std::size_t kMaxDistance = 2;
   std::optional<std::string> best;
-  std::size_t best_distance = 3;
+  std::size_t best_distance = kMaxDistance + 1;
   for (const auto& c : candidates) {
+    const std::size_t length_difference =
+        word.size() > c.size() ? word.size() - c.size() : c.size() - word.size();
+    if (length_difference > kMaxDistance) continue;
     const std::size_t dist = edit_distance(word, c);
     if (dist < best_distance) {
       best_distance = dist;
@@ -194,21 +237,10 @@ std::optional<std::string> closest(std::string_view word, const std::vector<std:
   return best;
 }
 
-std::string join_key(std::string_view path, std::string_view key) {
-  if (path.empty()) return std::string(key);
-  return fmt::format("{}.{}", path, key);
-}
-
-// A number in an error message: shortest text that reads back to the same double.
-std::string num(double x) { return fmt::format("{}", x); }
-
-// A float as TOML text: shortest round-trip form, always with a '.' or exponent.
-std::string toml_float(double x) {
-  if (std::isnan(x)) return "nan";
-  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
-  std::string t = fmt::format("{}", x);
-  if (t.find_first_of(".e") == std::string::npos) t += ".0";
-  return t;
+bool is_bare_key(std::string_view s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
 }
 
 std::string quoted_string(std::string_view s) {
@@ -249,6 +281,33 @@ std::string quoted_string(std::string_view s) {
   return out;
 }
 
+// A string value in a message: quoted, escaped and shortened.
+std::string shown_string(std::string_view s) { return quoted_string(abbreviate(s, kMaxNameBytes)); }
+
+// A key as it is written in TOML: bare if it can be, else quoted.
+std::string format_key(const std::string& k) { return is_bare_key(k) ? k : quoted_string(k); }
+
+// A dotted key in a message: each part as it is written in TOML (`materials."fine powder"`),
+// a long part shortened.
+std::string join_key(std::string_view path, std::string_view key) {
+  const std::string part =
+      is_bare_key(key) && key.size() <= kMaxNameBytes ? std::string(key) : shown_string(key);
+  if (path.empty()) return part;
+  return fmt::format("{}.{}", path, part);
+}
+
+// A number in an error message: shortest text that reads back to the same double.
+std::string num(double x) { return fmt::format("{}", x); }
+
+// A float as TOML text: shortest round-trip form, always with a '.' or exponent.
+std::string toml_float(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  std::string t = fmt::format("{}", x);
+  if (t.find_first_of(".e") == std::string::npos) t += ".0";
+  return t;
+}
+
 std::string describe(const Value& v) {
   switch (v.type()) {
     case toml::value_t::boolean:
@@ -258,9 +317,7 @@ std::string describe(const Value& v) {
     case toml::value_t::floating:
       return fmt::format("a float ({})", toml_float(v.as_floating()));
     case toml::value_t::string: {
-      std::string s = v.as_string().str;
-      if (s.size() > 40) s = s.substr(0, 37) + "...";
-      return fmt::format("a string ({})", quoted_string(s));
+      return fmt::format("a string ({})", quoted_string(abbreviate(v.as_string().str, 37)));
     }
     case toml::value_t::array:
       return fmt::format("an array of {} elements", v.as_array().size());
@@ -275,6 +332,280 @@ std::string describe(const Value& v) {
       break;
   }
   return "nothing";
+}
+
+// ----------------------------------------------------------------------------------------
+// The text, before toml11 reads it: UTF-8 without control characters, as TOML requires (a
+// leading byte-order mark is skipped, as toml11 does), lines ending in LF or CRLF, and the
+// nesting and per-line limits above. The scan follows TOML's strings and comments so that
+// only brackets, braces and dots outside them count.
+
+struct TextProblem {
+  unsigned line = 0;
+  unsigned column = 0;  // in characters, 1-based
+  std::string reason;
+};
+
+// The length of the UTF-8 sequence that starts `s`, or 0 if it is not valid UTF-8
+// (truncated, overlong, a surrogate, or above U+10FFFF).
+std::size_t utf8_sequence_length(std::string_view s) {
+  const auto byte = [&](std::size_t i) { return static_cast<unsigned>(static_cast<unsigned char>(s[i])); };
+  const unsigned lead = byte(0);
+  std::size_t length = 0;
+  unsigned code_point = 0;
+  unsigned smallest = 0;
+  if (lead < 0x80) return 1;
+  if ((lead & 0xE0) == 0xC0) {
+    length = 2, code_point = lead & 0x1F, smallest = 0x80;
+  } else if ((lead & 0xF0) == 0xE0) {
+    length = 3, code_point = lead & 0x0F, smallest = 0x800;
+  } else if ((lead & 0xF8) == 0xF0) {
+    length = 4, code_point = lead & 0x07, smallest = 0x10000;
+  } else {
+    return 0;
+  }
+  if (s.size() < length) return 0;
+  for (std::size_t i = 1; i < length; ++i) {
+    if ((byte(i) & 0xC0) != 0x80) return 0;
+    code_point = (code_point << 6) | (byte(i) & 0x3F);
+  }
+  if (code_point < smallest || code_point > 0x10FFFF || (code_point >= 0xD800 && code_point <= 0xDFFF))
+    return 0;
+  return length;
+}
+
+class TextCheck {
+ public:
+  explicit TextCheck(std::string_view text) : text_(text) {}
+
+  std::optional<TextProblem> first_problem() {
+    constexpr std::string_view kByteOrderMark = "\xEF\xBB\xBF";
+    if (text_.substr(0, kByteOrderMark.size()) == kByteOrderMark) at_ = kByteOrderMark.size();
+    while (at_ < text_.size() && !problem_) {
+      const auto c = static_cast<unsigned char>(text_[at_]);
+      if (c >= 0x80) {
+        const std::size_t length = utf8_sequence_length(text_.substr(at_));
+        if (length == 0) {
+          fail(fmt::format("invalid UTF-8 (byte 0x{:02X}); a scene file is UTF-8 text", c));
+          break;
+        }
+        escaped_ = false;  // a character that an escape in a string consumed
+        at_ += length;
+        ++column_;
+      } else if (c == '\n') {
+        end_line();
+      } else if (c == '\r') {
+        if (at_ + 1 < text_.size() && text_[at_ + 1] == '\n') {
+          at_ += 1;  // CRLF: the LF ends the line
+        } else {
+          fail("a carriage return (U+000D) not followed by a line feed; lines end in LF or CRLF");
+        }
+      } else if ((c < 0x20 && c != '\t') || c == 0x7F) {
+        fail(
+            fmt::format("control character U+{:04X}{} in the text; TOML allows none but tab (a binary file?)",
+                        static_cast<unsigned>(c), c == 0 ? " (NUL)" : ""));
+      } else {
+        const std::size_t consumed =
+            in_ == In::code ? code(static_cast<char>(c)) : string_or_comment(static_cast<char>(c));
+        at_ += consumed;  // ASCII: one column per byte
+        column_ += static_cast<unsigned>(consumed);
+      }
+    }
+    return problem_;
+  }
+
+ private:
+  enum class In { code, comment, basic_string, literal_string, multiline_basic, multiline_literal };
+
+  void fail(std::string reason) { problem_ = TextProblem{line_, column_, std::move(reason)}; }
+  // How many times `c` repeats from here, counting up to `most` (bounded, so that a long run
+  // of quotes costs no more than its length).
+  std::size_t run_of(char c, std::size_t most) const {
+    std::size_t n = 0;
+    while (n < most && at_ + n < text_.size() && text_[at_ + n] == c) ++n;
+    return n;
+  }
+
+  void end_line() {
+    at_ += 1;
+    line_ += 1;
+    column_ = 1;
+    values_on_line_ = 0;
+    escaped_ = false;
+    // Comments and single-line strings end here (toml11 refuses a string left open).
+    if (in_ == In::comment || in_ == In::basic_string || in_ == In::literal_string) in_ = In::code;
+    if (in_ != In::code) return;
+    while (!open_.empty() && (open_.back() == '<' || open_.back() == '(')) open_.pop_back();  // open header
+    if (open_.empty()) start_key();
+  }
+  void start_key() {
+    in_key_ = true;
+    key_parts_ = 1;
+  }
+  void count_value() {
+    if (++values_on_line_ > kMaxValuesPerLine)
+      fail(fmt::format("more than {} values on one line; put them on several lines", kMaxValuesPerLine));
+  }
+  void open_value(char kind) {
+    count_value();
+    if (nesting_ == kMaxNesting) {
+      fail(fmt::format("arrays and inline tables nested more than {} deep", kMaxNesting));
+      return;
+    }
+    open_.push_back(kind);
+    ++nesting_;
+    if (kind == '{') {
+      start_key();
+    } else {
+      in_key_ = false;
+    }
+  }
+  void close_value(char kind) {
+    if (!open_.empty() && open_.back() == kind) {
+      open_.pop_back();
+      --nesting_;
+    }
+    in_key_ = false;
+  }
+  bool in_inline_table() const { return !open_.empty() && open_.back() == '{'; }
+
+  // Outside strings and comments; returns the bytes consumed.
+  std::size_t code(char c) {
+    switch (c) {
+      case '#':
+        in_ = In::comment;
+        return 1;
+      case '"':
+      case '\'': {
+        const bool multiline = !in_key_ && run_of(c, 3) == 3;  // keys are single-line strings
+        in_ = c == '"' ? (multiline ? In::multiline_basic : In::basic_string)
+                       : (multiline ? In::multiline_literal : In::literal_string);
+        return multiline ? 3 : 1;
+      }
+      case '[':
+        if (in_key_ && open_.empty()) {  // a table header, [name] or [[name]]
+          count_value();
+          const bool array_of_tables = run_of('[', 2) == 2;
+          open_.push_back(array_of_tables ? '(' : '<');
+          return array_of_tables ? 2 : 1;
+        }
+        open_value('[');
+        return 1;
+      case ']':
+        if (!open_.empty() && (open_.back() == '<' || open_.back() == '(')) {
+          const bool array_of_tables = open_.back() == '(';
+          open_.pop_back();
+          in_key_ = false;
+          return array_of_tables && run_of(']', 2) == 2 ? 2 : 1;
+        }
+        close_value('[');
+        return 1;
+      case '{':
+        open_value('{');
+        return 1;
+      case '}':
+        close_value('{');
+        return 1;
+      case '=':
+        count_value();
+        in_key_ = false;
+        return 1;
+      case ',':
+        count_value();
+        if (in_inline_table()) start_key();
+        return 1;
+      case '.':
+        if (in_key_ && ++key_parts_ > kMaxKeyParts)
+          fail(fmt::format("a dotted key of more than {} parts", kMaxKeyParts));
+        return 1;
+      default:
+        return 1;
+    }
+  }
+
+  // Inside a string or a comment; returns the bytes consumed.
+  std::size_t string_or_comment(char c) {
+    if (escaped_) {  // the character after a backslash
+      escaped_ = false;
+      return 1;
+    }
+    switch (in_) {
+      case In::basic_string:
+      case In::multiline_basic:
+        if (c == '\\') {
+          escaped_ = true;
+        } else if (c == '"') {
+          if (in_ == In::basic_string) {
+            in_ = In::code;
+          } else if (const std::size_t quotes = run_of('"', 5); quotes >= 3) {
+            in_ = In::code;  // """ closes; up to two quotes more before it belong to the string
+            return quotes;
+          }
+        }
+        return 1;
+      case In::literal_string:
+        if (c == '\'') in_ = In::code;
+        return 1;
+      case In::multiline_literal:
+        if (c == '\'') {
+          if (const std::size_t quotes = run_of('\'', 5); quotes >= 3) {
+            in_ = In::code;
+            return quotes;
+          }
+        }
+        return 1;
+      case In::comment:
+      case In::code:
+        break;
+    }
+    return 1;
+  }
+
+  std::string_view text_;
+  std::size_t at_ = 0;
+  unsigned line_ = 1;
+  unsigned column_ = 1;
+  std::optional<TextProblem> problem_;
+  In in_ = In::code;
+  bool escaped_ = false;
+  // What is open: '[' array, '{' inline table, '<' [table] header, '(' [[table]] header.
+  std::vector<char> open_;
+  std::size_t nesting_ = 0;  // arrays and inline tables open
+  bool in_key_ = true;       // where a key stands: at a line start, in a header, after '{' or ','
+  std::size_t key_parts_ = 1;
+  std::size_t values_on_line_ = 0;
+};
+
+// Refuses text over the size limit, or that TextCheck finds a problem in, as a SceneError
+// about `file` (and `key`, for a --set value).
+void check_text(std::string_view text, const std::string& file, const std::string& key = "") {
+  if (text.size() > kMaxSceneBytes) {
+    throw SceneError(file, key,
+                     fmt::format("{} bytes of text; a scene may have at most {} bytes ({} MiB)", text.size(),
+                                 kMaxSceneBytes, kMaxSceneBytes >> 20));
+  }
+  if (auto problem = TextCheck(text).first_problem()) {
+    throw SceneError(file, key, fmt::format("column {}: {}", problem->column, problem->reason),
+                     problem->line);
+  }
+}
+
+// toml11's message, fit to print: lines shortened (they quote the scene, whose lines may be
+// long) and at most 20 of them.
+std::string readable_toml_message(std::string_view message) {
+  constexpr std::size_t kMaxLineBytes = 200;
+  constexpr std::size_t kMaxLines = 20;
+  std::string out;
+  std::size_t lines = 0;
+  while (!message.empty() && lines < kMaxLines) {
+    const std::size_t end = std::min(message.find('\n'), message.size());
+    if (lines > 0) out += '\n';
+    out += abbreviate(message.substr(0, end), kMaxLineBytes);
+    message.remove_prefix(std::min(end + 1, message.size()));
+    ++lines;
+  }
+  while (!out.empty() && out.back() == '\n') out.pop_back();
+  return out;
 }
 
 // ----------------------------------------------------------------------------------------
@@ -388,12 +719,6 @@ std::string trim(std::string_view s) {
   return std::string(s.substr(first, last - first + 1));
 }
 
-bool is_bare_key(std::string_view s) {
-  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
-    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
-  });
-}
-
 bool is_bare_word(std::string_view s) {
   return is_bare_key(s) && ((s[0] >= 'A' && s[0] <= 'Z') || (s[0] >= 'a' && s[0] <= 'z'));
 }
@@ -464,8 +789,17 @@ void apply_override(Value& root, const std::string& text, Reporter& rep) {
 
   // The value: a TOML value, or else a bare word taken as a string.
   Value value;
+  const std::string snippet = "v = " + value_text + "\n";
+  if (snippet.size() > kMaxSceneBytes) {
+    throw SceneError(rep.set_file(), key,
+                     fmt::format("a value of {} bytes; at most {}", value_text.size(), kMaxSceneBytes));
+  }
+  if (auto problem = TextCheck(snippet).first_problem()) {
+    throw SceneError(rep.set_file(), key,
+                     fmt::format("cannot read `{}`: {}", abbreviate(value_text, 40), problem->reason));
+  }
   try {
-    std::istringstream in("v = " + value_text + "\n");
+    std::istringstream in(snippet);
     Value doc = parse_toml(in, kSetSource);
     if (!doc.is_table() || doc.as_table().size() != 1 || !doc.contains("v")) {
       throw SceneError(rep.set_file(), key, fmt::format("malformed value `{}`", value_text));
@@ -595,6 +929,58 @@ struct Node {
   }
 };
 
+// The text of a value as the scene wrote it, from its source location; empty for a value
+// the loader made.
+std::string source_text(const Value& x) {
+  const toml::source_location loc = x.location();
+  const std::string& line = loc.line_str();
+  if (loc.column() < 1 || loc.column() - 1 > line.size() || loc.region() > line.size() - (loc.column() - 1))
+    return {};
+  return line.substr(loc.column() - 1, loc.region());
+}
+
+// toml11 3.7 reads numbers with operator>>, which clamps an integer beyond 64 bits to the
+// int64 limits, a float beyond 1.8e308 to the largest double and a float below 1e-324 to 0,
+// all silently: the number's own text, read again, tells. Subnormal floats (below
+// 2.2e-308 in magnitude) are refused too: no quantity of a scene means anything there, and
+// they turn into 0 or infinity in the first product or quotient.
+std::optional<std::string> number_problem(const Value& x) {
+  std::string text = source_text(x);
+  const std::string shown = abbreviate(text, 40);
+  text.erase(std::remove(text.begin(), text.end(), '_'), text.end());
+  if (!text.empty() && text.front() == '+') text.erase(0, 1);  // from_chars reads no '+'
+  if (x.is_integer()) {
+    int base = 10;
+    if (text.size() > 2 && text[0] == '0' && (text[1] == 'x' || text[1] == 'o' || text[1] == 'b')) {
+      base = text[1] == 'x' ? 16 : text[1] == 'o' ? 8 : 2;
+      text.erase(0, 2);
+    }
+    std::int64_t value = 0;
+    if (std::from_chars(text.data(), text.data() + text.size(), value, base).ec ==
+        std::errc::result_out_of_range) {
+      return fmt::format("the integer {} is out of range: TOML integers are 64-bit, {} to {}", shown,
+                         std::numeric_limits<std::int64_t>::min(), std::numeric_limits<std::int64_t>::max());
+    }
+    return std::nullopt;
+  }
+  if (!x.is_floating()) return std::nullopt;
+  const double read = x.as_floating();
+  if (!std::isfinite(read)) return std::nullopt;  // inf and nan are refused as not finite
+  double value = 0.0;
+  if (std::from_chars(text.data(), text.data() + text.size(), value).ec == std::errc::result_out_of_range) {
+    if (std::abs(read) >= 1.0) {
+      return fmt::format("{} is too large for a double (at most {} in magnitude)", shown,
+                         num(std::numeric_limits<double>::max()));
+    }
+    return fmt::format("{} is too small for a double: it would read as 0 (write 0 if you mean zero)", shown);
+  }
+  if (read != 0.0 && !std::isnormal(read)) {
+    return fmt::format("{} is subnormal: below the smallest normal double, {}, in magnitude",
+                       shown.empty() ? num(read) : shown, num(std::numeric_limits<double>::min()));
+  }
+  return std::nullopt;
+}
+
 std::string number_phrase(std::string_view unit) {
   return unit.empty() ? std::string("a number") : fmt::format("a number ({})", unit);
 }
@@ -608,6 +994,7 @@ double number_value(const Node& n, std::string_view k, const Value& x, std::stri
   } else {
     n.fail(k, fmt::format("expected {}, got {}", number_phrase(unit), describe(x)));
   }
+  if (auto problem = number_problem(x)) n.fail(k, *problem);
   if (!std::isfinite(d)) n.fail(k, fmt::format("expected a finite number, got {}", num(d)));
   return d;
 }
@@ -711,6 +1098,7 @@ std::optional<Vec3> opt_vec3(const Node& n, std::string_view k, std::string_view
     } else {
       n.fail(k, fmt::format("expected {}, got {} as element {}", expected, describe(a[i]), i));
     }
+    if (auto problem = number_problem(a[i])) n.fail(k, fmt::format("{} (element {})", *problem, i));
     if (!std::isfinite(c[i]))
       n.fail(k, fmt::format("expected finite numbers, got {} as element {}", num(c[i]), i));
   }
@@ -734,6 +1122,7 @@ std::array<std::int64_t, 3> req_int3(const Node& n, std::string_view k) {
   for (std::size_t i = 0; i < 3; ++i) {
     if (!a[i].is_integer())
       n.fail(k, fmt::format("expected {}, got {} as element {}", expected, describe(a[i]), i));
+    if (auto problem = number_problem(a[i])) n.fail(k, fmt::format("{} (element {})", *problem, i));
     out[i] = a[i].as_integer();
   }
   return out;
@@ -765,6 +1154,12 @@ Material read_material(const Node& m, const std::string& name) {
   mat.name = name;
   mat.diameter_m = positive(m, "diameter", req_number(m, "diameter", "m"), "length in m");
   mat.density_kg_per_m3 = positive(m, "density", req_number(m, "density", "kg/m^3"), "density in kg/m^3");
+  if (!std::isnormal(mat.mass_kg())) {
+    m.fail("diameter",
+           fmt::format("the particle mass, density * pi d^3 / 6 = {} kg, is not a usable number (it "
+                       "over- or underflows a double)",
+                       num(mat.mass_kg())));
+  }
   mat.cohesive = opt_bool(m, "cohesive").value_or(false);
   m.put_default("cohesive", Value(mat.cohesive));
   const auto youngs = opt_number(m, "youngs_modulus", "Pa");
@@ -795,7 +1190,14 @@ Loaded build_scene(Value& root, Reporter& rep) {
   Scene& s = out.scene;
   const Node top{&rep, &root, ""};
 
-  if (top.has("description")) (void)req_string(top, "description");
+  if (top.has("description")) {
+    const std::string description = req_string(top, "description");
+    if (description.size() > kMaxDescriptionBytes) {
+      top.fail("description",
+               fmt::format("{} bytes; a description may have at most {} (it is stored with every output)",
+                           description.size(), kMaxDescriptionBytes));
+    }
+  }
 
   // [domain]
   const Node domain = top.required_table("domain");
@@ -812,7 +1214,19 @@ Loaded build_scene(Value& root, Reporter& rep) {
   const Node materials = top.required_table("materials");
   if (materials.v->as_table().empty())
     materials.fail_self("at least one material [materials.NAME] is required");
+  if (materials.v->as_table().size() > kMaxMaterials) {
+    materials.fail_self(fmt::format("{} materials; a scene may have at most {}",
+                                    materials.v->as_table().size(), kMaxMaterials));
+  }
   for (auto& [name, value] : materials.v->as_table()) {
+    // Names appear in messages and in the output: short, and without control characters.
+    const bool control = std::any_of(
+        name.begin(), name.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; });
+    if (name.empty() || name.size() > kMaxNameBytes || control) {
+      rep.fail(
+          materials.key(name), &value,
+          fmt::format("a material name must have 1 to {} bytes and no control characters", kMaxNameBytes));
+    }
     s.materials.push_back(read_material(Node{&rep, &value, materials.key(name)}, name));
   }
   const Material* cohesive = s.cohesive_material();
@@ -903,6 +1317,12 @@ Loaded build_scene(Value& root, Reporter& rep) {
       const double scale = std::numbers::pi * d * d * cohesive->surface_energy_j_per_m2 / cohesive->mass_kg();
       v.phi = *phi;
       v.amplitude_m = std::sqrt(*phi * scale) / (2.0 * std::numbers::pi * v.frequency_hz);
+      if (!std::isfinite(v.amplitude_m)) {
+        vib->fail("phi",
+                  fmt::format("gives an amplitude A = sqrt(phi pi d^2 gamma / m) / (2 pi f) = {} m, not a "
+                              "usable number",
+                              num(v.amplitude_m)));
+      }
       out.comments[vib->key("phi")] =
           fmt::format("derived amplitude A = {:.6g} m (from material {}; not read back)", v.amplitude_m,
                       quoted_string(cohesive->name));
@@ -926,39 +1346,53 @@ Loaded build_scene(Value& root, Reporter& rep) {
 
   // [particles]
   const Node particles = top.required_table("particles");
-  // Checks one particle against the box and the walls; `key` names what placed it.
-  auto check_particle = [&](const ParticleSpec& p, const Node& n, std::string_view k,
-                            const std::string& who) {
+  // Checks one particle against the box and the walls; `k` names what placed it and
+  // who() describes the particle (called only for a message).
+  auto check_particle = [&](const ParticleSpec& p, const Node& n, std::string_view k, const auto& who) {
     const double radius = s.materials[p.material].radius_m();
     const Vec3& x = p.position_m;
     if (!(x.x >= 0.0 && x.x < s.x_length_m)) {
-      n.fail(k, fmt::format("{} at x = {} m is outside the box: need 0 <= x < domain.x_length = {} m", who,
+      n.fail(k, fmt::format("{} at x = {} m is outside the box: need 0 <= x < domain.x_length = {} m", who(),
                             num(x.x), num(s.x_length_m)));
     }
     if (!(x.y >= 0.0 && x.y < s.y_length_m)) {
-      n.fail(k, fmt::format("{} at y = {} m is outside the box: need 0 <= y < domain.y_length = {} m", who,
+      n.fail(k, fmt::format("{} at y = {} m is outside the box: need 0 <= y < domain.y_length = {} m", who(),
                             num(x.y), num(s.y_length_m)));
     }
     if (s.bottom_wall && !(x.z > wall_z0)) {
-      n.fail(k, fmt::format("{} at z = {} m is not above the bottom wall at z_w(0) = {} m", who, num(x.z),
+      n.fail(k, fmt::format("{} at z = {} m is not above the bottom wall at z_w(0) = {} m", who(), num(x.z),
                             num(wall_z0)));
     }
     if (s.top_wall && !(x.z + radius <= s.top_wall->z_m)) {
       n.fail(k,
              fmt::format("{} at z = {} m with radius {} m reaches above the top wall at walls.top.z = {} m",
-                         who, num(x.z), num(radius), num(s.top_wall->z_m)));
+                         who(), num(x.z), num(radius), num(s.top_wall->z_m)));
     }
   };
 
+  // The particle count is checked before anything is allocated for the particles.
+  Value* const list = particles.find("list");
+  const auto list_count = static_cast<std::int64_t>(list != nullptr ? list->as_array().size() : 0);
+  if (list_count > kMaxParticles) {
+    particles.fail(
+        "list", fmt::format("{} entries; a scene may have at most {} particles", list_count, kMaxParticles));
+  }
   auto lattice = particles.table("lattice");
   if (lattice) {
     const auto counts = req_int3(*lattice, "counts");
     for (const auto c : counts) {
       if (c < 1) lattice->fail("counts", fmt::format("expected integers >= 1, got {}", c));
     }
-    constexpr std::int64_t kMaxParticles = std::numeric_limits<std::uint32_t>::max();
-    if (counts[0] > kMaxParticles / counts[1] || counts[0] * counts[1] > kMaxParticles / counts[2]) {
-      lattice->fail("counts", fmt::format("too many particles; at most {} are supported", kMaxParticles));
+    // Divisions, not products, so that nothing overflows on the way.
+    const std::int64_t room = kMaxParticles - list_count;
+    if (counts[0] > room / counts[1] || counts[0] * counts[1] > room / counts[2]) {
+      const double lattice_count = static_cast<double>(counts[0]) * static_cast<double>(counts[1]) *
+                                   static_cast<double>(counts[2]);  // only for the message
+      lattice->fail("counts",
+                    fmt::format("[{}, {}, {}] is {:.4g} particles{}; a scene may have at most {}", counts[0],
+                                counts[1], counts[2], lattice_count,
+                                list_count > 0 ? fmt::format(", and particles.list adds {}", list_count) : "",
+                                kMaxParticles));
     }
     const double spacing = positive(*lattice, "spacing", req_number(*lattice, "spacing", "m"), "length in m");
     const Vec3 origin = req_vec3(*lattice, "origin", "m");
@@ -1015,9 +1449,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
       for (std::size_t j = 0; j < ny; ++j) {
         for (std::size_t i = 0; i < nx; ++i) {
           const std::size_t index = i + nx * (j + ny * k);
-          check_particle(s.particles[index], *lattice, "origin",
-                         fmt::format("lattice particle {} (index ({}, {}, {}); origin + spacing * index)",
-                                     index, i, j, k));
+          check_particle(s.particles[index], *lattice, "origin", [&] {
+            return fmt::format("lattice particle {} (index ({}, {}, {}); origin + spacing * index)", index, i,
+                               j, k);
+          });
         }
       }
     }
@@ -1026,7 +1461,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
              "[particles.agglomerate] selects lattice particles, but there is no [particles.lattice]");
   }
 
-  if (Value* list = particles.find("list")) {
+  if (list != nullptr) {
     Array& entries = list->as_array();
     for (std::size_t e = 0; e < entries.size(); ++e) {
       const Node entry{&rep, &entries[e], fmt::format("{}[{}]", particles.key("list"), e)};
@@ -1038,7 +1473,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
       if (p.prescribed && s.gravity_m_per_s2)
         entry.fail("prescribed", "a prescribed particle keeps its velocity, which gravity would change: "
                                  "prescribed particles need a scene without [gravity]");
-      check_particle(p, entry, "position", fmt::format("particle {}", s.particles.size()));
+      check_particle(p, entry, "position", [&] { return fmt::format("particle {}", s.particles.size()); });
       s.particles.push_back(p);
     }
   }
@@ -1103,38 +1538,108 @@ Loaded build_scene(Value& root, Reporter& rep) {
                                           "(largest diameter + neighbor.skin) = {} m, got {} m",
                                           num(need), num(s.y_length_m)));
     }
+    // The engine's neighbour grid is dense: cells of (largest diameter + skin) across the box
+    // in x and y and across the particles' extent in z. Its size at t = 0 is bounded here.
+    const double cells_x = std::floor(s.x_length_m / cell);
+    const double cells_y = std::floor(s.y_length_m / cell);
+    if (cells_x * cells_y > kMaxGridCells) {
+      domain.fail(
+          cells_x >= cells_y ? "x_length" : "y_length",
+          fmt::format("the box is too large for the neighbour grid: {:.3g} x {:.3g} cells of (largest "
+                      "diameter + neighbor.skin) = {} m in x and y; at most {:.0e} cells",
+                      cells_x, cells_y, num(cell), kMaxGridCells));
+    }
+    const auto by_z = [](const ParticleSpec& a, const ParticleSpec& b) {
+      return a.position_m.z < b.position_m.z;
+    };
+    const auto [lowest, highest] = std::minmax_element(s.particles.begin(), s.particles.end(), by_z);
+    const double cells_z = std::floor((highest->position_m.z - lowest->position_m.z) / cell) + 1.0;
+    if (cells_x * cells_y * cells_z > kMaxGridCells) {
+      const std::string reason = fmt::format(
+          "the particles span z = {} to {} m: the neighbour grid would have {:.3g} x {:.3g} x {:.3g} cells "
+          "of {} m; "
+          "at most {:.0e} cells",
+          num(lowest->position_m.z), num(highest->position_m.z), cells_x, cells_y, cells_z, num(cell),
+          kMaxGridCells);
+      // Named at what placed the highest particle: the lattice or a list entry.
+      const auto index = static_cast<std::size_t>(highest - s.particles.begin());
+      const std::size_t lattice_count = s.particles.size() - static_cast<std::size_t>(list_count);
+      if (index < lattice_count) lattice->fail("origin", reason);
+      const std::size_t entry = index - lattice_count;
+      Node{&rep, &list->as_array()[entry], fmt::format("{}[{}]", particles.key("list"), entry)}.fail(
+          "position", reason);
+    }
   }
 
   // [run]
-  {
-    const Node run = top.required_table("run");
-    const auto periods = opt_number(run, "periods", "");
-    const auto time = opt_number(run, "time", "s");
-    if (periods && time)
-      run.fail("time", "run.periods and run.time are both given; give exactly one of them");
-    if (!periods && !time)
-      run.fail_self("give exactly one of run.periods (vibration periods) or run.time (s)");
-    if (periods) {
-      positive(run, "periods", *periods, "number of periods");
-      if (!s.vibration) {
-        run.fail("periods",
-                 "run.periods counts vibration periods, but the scene has no [vibration]; use run.time (s)");
-      }
-      s.end_time_s = *periods / s.vibration->frequency_hz;
-      out.comments[run.key("periods")] = fmt::format("end time = {} s", num(s.end_time_s));
-    } else {
-      s.end_time_s = positive(run, "time", *time, "time in s");
+  const Node run = top.required_table("run");
+  const auto periods = opt_number(run, "periods", "");
+  const auto time = opt_number(run, "time", "s");
+  if (periods && time) run.fail("time", "run.periods and run.time are both given; give exactly one of them");
+  if (!periods && !time) run.fail_self("give exactly one of run.periods (vibration periods) or run.time (s)");
+  const char* const run_key = periods ? "periods" : "time";  // the key that sets the end time
+  if (periods) {
+    positive(run, "periods", *periods, "number of periods");
+    if (!s.vibration) {
+      run.fail("periods",
+               "run.periods counts vibration periods, but the scene has no [vibration]; use run.time (s)");
+    }
+    s.end_time_s = *periods / s.vibration->frequency_hz;
+    if (!(s.end_time_s > 0.0 && std::isfinite(s.end_time_s))) {
+      run.fail("periods",
+               fmt::format("gives an end time run.periods / vibration.frequency = {} s, not a usable number",
+                           num(s.end_time_s)));
+    }
+    out.comments[run.key("periods")] = fmt::format("end time = {} s", num(s.end_time_s));
+  } else {
+    s.end_time_s = positive(run, "time", *time, "time in s");
+  }
+  if (s.integrator == IntegratorKind::fixed && s.dt_s) {
+    // A fixed step is known here: a run must take at least one, and not so many that the
+    // time, a double, could no longer advance by one (t + dt == t beyond about 1e15 steps).
+    const double steps = s.end_time_s / *s.dt_s;
+    if (steps < 1.0) {
+      run.fail(run_key,
+               fmt::format("the run (end time {} s) is shorter than one step of integrator.dt = {} s; it "
+                           "would take no step",
+                           num(s.end_time_s), num(*s.dt_s)));
+    }
+    if (steps > kMaxSteps) {
+      run.fail(run_key,
+               fmt::format("the run (end time {} s) would take {:.3g} steps of integrator.dt = {} s; at most "
+                           "{:.0e}",
+                           num(s.end_time_s), steps, num(*s.dt_s), kMaxSteps));
     }
   }
 
   // [output]
   {
     const Node output = top.ensure_table("output");
-    const double fallback = s.vibration ? (1.0 / s.vibration->frequency_hz) / 100.0 : s.end_time_s / 100.0;
+    const bool interval_given = output.has("series_interval");
+    const double period = s.vibration ? 1.0 / s.vibration->frequency_hz : 0.0;
+    const double fallback = s.vibration ? period / 100.0 : s.end_time_s / 100.0;
     s.series_interval_s = positive(output, "series_interval",
                                    number_or(output, "series_interval", "s", fallback), "interval in s");
+    // An interval longer than the run is allowed: /series then holds the first and last state.
+    const double rows = s.end_time_s / s.series_interval_s;
+    if (rows > kMaxSeriesRows) {
+      const std::string reason = fmt::format(
+          "the run (end time {} s) would write {:.3g} rows of /series at output.series_interval = {} s{}; "
+          "at most {:.0e}",
+          num(s.end_time_s), rows, num(s.series_interval_s),
+          interval_given ? "" : (s.vibration ? " (the default, period / 100)" : " (the default)"),
+          kMaxSeriesRows);
+      if (interval_given) output.fail("series_interval", reason);
+      run.fail(run_key, reason);
+    }
     if (auto snap = opt_number(output, "snapshot_interval", "s")) {
       s.snapshot_interval_s = positive(output, "snapshot_interval", *snap, "interval in s");
+      const double snapshots = s.end_time_s / *s.snapshot_interval_s;
+      if (snapshots > kMaxSnapshots) {
+        output.fail("snapshot_interval",
+                    fmt::format("the run (end time {} s) would write {:.3g} snapshots; at most {:.0e}",
+                                num(s.end_time_s), snapshots, kMaxSnapshots));
+      }
     }
   }
   return out;
@@ -1142,8 +1647,6 @@ Loaded build_scene(Value& root, Reporter& rep) {
 
 // ----------------------------------------------------------------------------------------
 // The resolved scene as TOML text, in schema order.
-
-std::string format_key(const std::string& k) { return is_bare_key(k) ? k : quoted_string(k); }
 
 std::string format_value(const Value& v) {
   switch (v.type()) {
@@ -1257,6 +1760,50 @@ std::string resolved_text(const Value& root, const std::map<std::string, std::st
   return "# Resolved dem scene: the scene file after --set overrides, every default filled in.\n" + w.take();
 }
 
+// The text of the scene file at `path`. Only a regular file is read, so that a directory,
+// a FIFO or a device such as /dev/zero is refused instead of blocking or reading forever:
+// the file is opened without blocking (a FIFO without a writer would block) and examined
+// through the open descriptor. At most kMaxSceneBytes are read.
+std::string read_scene_text(const std::string& path) {
+  const auto reason_of = [](int error) { return std::error_code(error, std::generic_category()).message(); };
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+  if (fd < 0) throw SceneError(path, "", fmt::format("cannot open file: {}", reason_of(errno)));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+
+  struct stat info {};
+  if (::fstat(fd, &info) != 0)
+    throw SceneError(path, "", fmt::format("cannot read file: {}", reason_of(errno)));
+  if (S_ISDIR(info.st_mode)) throw SceneError(path, "", "cannot open file (it is a directory)");
+  if (!S_ISREG(info.st_mode)) {
+    const char* kind = S_ISFIFO(info.st_mode)   ? "a FIFO"
+                       : S_ISCHR(info.st_mode)  ? "a character device"
+                       : S_ISBLK(info.st_mode)  ? "a block device"
+                       : S_ISSOCK(info.st_mode) ? "a socket"
+                                                : "not a regular file";
+    throw SceneError(path, "", fmt::format("cannot read file ({}); a scene must be a regular file", kind));
+  }
+  const SceneError too_large(
+      path, "",
+      fmt::format("the file is larger than {} bytes ({} MiB), the most a scene may have", kMaxSceneBytes,
+                  kMaxSceneBytes >> 20));
+  if (static_cast<std::uintmax_t>(info.st_size) > kMaxSceneBytes) throw too_large;
+
+  // Read to the end (a file may grow while it is read), one chunk past the limit at most.
+  std::string text;
+  std::vector<char> chunk(std::size_t{1} << 16);
+  while (text.size() <= kMaxSceneBytes) {
+    const ::ssize_t got = ::read(fd, chunk.data(), chunk.size());
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) throw SceneError(path, "", fmt::format("cannot read file: {}", reason_of(errno)));
+    if (got == 0) return text;
+    text.append(chunk.data(), static_cast<std::size_t>(got));
+  }
+  throw too_large;
+}
+
 }  // namespace
 
 // ------------------------------------------------------------------------------------------
@@ -1264,15 +1811,16 @@ std::string resolved_text(const Value& root, const std::map<std::string, std::st
 Scene load_scene_text(const std::string& toml_text, const std::string& display_name,
                       const std::vector<std::string>& overrides) {
   Reporter rep(display_name);
+  check_text(toml_text, display_name);
   Value root;
   try {
     std::istringstream in(toml_text);
     root = parse_toml(in, display_name);
   } catch (const toml::exception& e) {
-    throw SceneError(display_name, "", fmt::format("TOML syntax error: {}", e.what()),
+    throw SceneError(display_name, "", fmt::format("TOML syntax error: {}", readable_toml_message(e.what())),
                      static_cast<unsigned>(e.location().line()));
   } catch (const std::exception& e) {
-    throw SceneError(display_name, "", fmt::format("cannot read TOML: {}", e.what()));
+    throw SceneError(display_name, "", fmt::format("cannot read TOML: {}", readable_toml_message(e.what())));
   }
   if (!root.is_table()) throw SceneError(display_name, "", "the scene is not a TOML table");
 
@@ -1286,15 +1834,7 @@ Scene load_scene_text(const std::string& toml_text, const std::string& display_n
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec))
-    throw SceneError(path, "", "cannot open file (it is a directory)");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SceneError(path, "", "cannot open file");
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw SceneError(path, "", "cannot read file");
-  return load_scene_text(text.str(), path, overrides);
+  return load_scene_text(read_scene_text(path), path, overrides);
 }
 
 }  // namespace dem
