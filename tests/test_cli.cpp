@@ -1,9 +1,14 @@
-// The `dem` program end to end: bad input is refused with exit status 2, a message naming
-// the file and the key, and no output file.
+// The `dem` program end to end: bad input (tests/data/bad_scenes, tests/data/hostile, paths
+// that are not regular files) is refused with exit status 2, a message naming the file and
+// the key, and no output file.
 #include <doctest/doctest.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -27,8 +32,10 @@ std::string env(const char* name) {
 
 std::string quote(const std::string& s) { return "'" + s + "'"; }
 
-Result run(const std::string& args) {
-  const std::string command = quote(env("DEM_EXE")) + " " + args + " 2>&1";
+// `dem ARGS`, stopped after 60 s (a hang is a failure, not a stuck test); `prefix` runs it
+// under another program.
+Result run(const std::string& args, const std::string& prefix = "") {
+  const std::string command = "timeout 60 " + prefix + quote(env("DEM_EXE")) + " " + args + " 2>&1";
   Result r;
   FILE* pipe = popen(command.c_str(), "r");
   REQUIRE(pipe != nullptr);
@@ -47,10 +54,11 @@ fs::path scratch_dir() {
 
 // "# expect-key: a.b.c" on one of the first lines of a bad scene file.
 std::string expected_key(const fs::path& file) {
-  std::ifstream in(file);
+  std::ifstream in(file, std::ios::binary);
   std::string line;
   for (int n = 0; n < 10 && std::getline(in, line); ++n) {
     const std::string tag = "# expect-key:";
+    if (n == 0 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a byte-order mark
     if (line.rfind(tag, 0) == 0) {
       std::string key = line.substr(tag.size());
       key.erase(0, key.find_first_not_of(' '));
@@ -62,26 +70,90 @@ std::string expected_key(const fs::path& file) {
   return {};
 }
 
-}  // namespace
+// A second per file in an optimised build; sanitizers and unoptimised builds get ten.
+#if defined(NDEBUG) && !defined(__SANITIZE_ADDRESS__)
+constexpr double kSecondsPerFile = 1.0;
+#else
+constexpr double kSecondsPerFile = 10.0;
+#endif
 
-TEST_CASE("every malformed scene in tests/data/bad_scenes is refused with exit status 2 and no output") {
-  const fs::path dir = fs::path(env("DEM_SOURCE_DIR")) / "tests" / "data" / "bad_scenes";
-  const fs::path out = scratch_dir() / "bad.h5";
+// `dem run SCENE` is refused with exit status 2, a message naming the file and `key` (if
+// any), no output file, and in time. `prefix` runs dem under another program.
+void check_refused(const fs::path& scene, const std::string& key, const std::string& prefix = "") {
+  CAPTURE(scene.string());
+  const fs::path out = scratch_dir() / "refused.h5";
+  fs::remove(out);
+  const auto start = std::chrono::steady_clock::now();
+  const Result r = run("run " + quote(scene.string()) + " --quiet --out " + quote(out.string()), prefix);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  CAPTURE(r.output);
+  CHECK(r.status == 2);
+  CHECK(r.output.find(scene.filename().string()) != std::string::npos);  // names the file
+  if (!key.empty()) CHECK(r.output.find(key) != std::string::npos);      // and the key
+  CHECK_FALSE(fs::exists(out));
+  CHECK(seconds < kSecondsPerFile);
+}
+
+// check_refused() on every .toml file of tests/data/FOLDER; returns how many.
+int check_folder(const std::string& folder) {
+  const fs::path dir = fs::path(env("DEM_SOURCE_DIR")) / "tests" / "data" / folder;
   int checked = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (entry.path().extension() != ".toml") continue;
-    CAPTURE(entry.path().filename().string());
-    const std::string key = expected_key(entry.path());
-    fs::remove(out);
-    const Result r = run("run " + quote(entry.path().string()) + " --quiet --out " + quote(out.string()));
-    CAPTURE(r.output);
-    CHECK(r.status == 2);
-    CHECK(r.output.find(entry.path().filename().string()) != std::string::npos);  // names the file
-    if (!key.empty()) CHECK(r.output.find(key) != std::string::npos);              // and the key
-    CHECK_FALSE(fs::exists(out));
+    check_refused(entry.path(), expected_key(entry.path()));
     ++checked;
   }
-  CHECK(checked >= 25);
+  return checked;
+}
+
+// The largest resident set of the children waited for so far, in bytes.
+long children_max_rss_bytes() {
+  rusage usage{};
+  getrusage(RUSAGE_CHILDREN, &usage);
+  return usage.ru_maxrss * 1024L;
+}
+
+}  // namespace
+
+TEST_CASE("every malformed scene in tests/data/bad_scenes is refused with exit status 2 and no output") {
+  CHECK(check_folder("bad_scenes") >= 25);
+}
+
+TEST_CASE("every hostile scene in tests/data/hostile is refused with exit status 2, in time and memory") {
+  CHECK(check_folder("hostile") >= 30);
+  // Each is refused before anything large is allocated. (Under sanitizers, with their shadow.)
+  CHECK(children_max_rss_bytes() < 400L * 1024 * 1024);
+}
+
+TEST_CASE("scene paths that are not regular files are refused without hanging") {
+  const fs::path dir = scratch_dir() / "special";
+  fs::create_directories(dir);
+  check_refused(dir, "");
+  check_refused("/dev/zero", "");           // would read forever
+  const fs::path fifo = dir / "fifo.toml";  // would block in open(), for want of a writer
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  check_refused(fifo, "");
+  const fs::path loop = dir / "loop.toml";
+  fs::create_symlink(loop, loop);
+  check_refused(loop, "");
+  const fs::path empty = dir / "empty.toml";
+  std::ofstream{empty};
+  check_refused(empty, "domain");
+
+  // An unreadable file. Root reads any file: drop to nobody with setpriv, where it exists.
+  const fs::path unreadable = dir / "unreadable.toml";
+  fs::copy_file(fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "binary_collision.toml", unreadable);
+  fs::permissions(unreadable, fs::perms::none);
+  if (::access(unreadable.c_str(), R_OK) != 0) {
+    check_refused(unreadable, "");
+  } else if (std::system("setpriv --version >/dev/null 2>&1") == 0) {
+    fs::permissions(scratch_dir(), fs::perms::all);  // nobody reaches the file, and finds no output
+    fs::permissions(dir, fs::perms::all);
+    check_refused(unreadable, "", "setpriv --reuid=65534 --regid=65534 --clear-groups ");
+  } else {
+    MESSAGE("root without setpriv: the unreadable-file case is skipped");
+  }
+  fs::remove_all(dir);
 }
 
 TEST_CASE("bad command lines and overrides are refused with exit status 2") {

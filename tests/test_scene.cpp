@@ -1,12 +1,17 @@
 // Scene loading: the paper's scene, --set overrides, the resolved text, and every bad
 // scene in tests/data/bad_scenes/ (each names the key its error must name).
 #include <doctest/doctest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -464,36 +469,307 @@ TEST_CASE("error messages: file, line, key, reason") {
   }
 }
 
-TEST_CASE("every scene in tests/data/bad_scenes is refused with the expected key") {
-  const auto dir = source_dir() / "tests/data/bad_scenes";
+namespace {
+
+// ------------------------------------------------------------------------------------------
+// The files of tests/data/bad_scenes and tests/data/hostile: each begins with
+// "# expect-key: KEY" (KEY empty when no key applies) and "# why: ...".
+
+struct RefusedFile {
+  std::filesystem::path path;
+  std::string expected_key;
+  std::string body;  // the text after the two header lines
+};
+
+std::string read_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// The text up to the next '\n' (without a '\r' before it), removed from `text`.
+std::string take_line(std::string& text) {
+  const std::size_t end = std::min(text.find('\n'), text.size());
+  std::string line = text.substr(0, end);
+  text.erase(0, std::min(end + 1, text.size()));
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  return line;
+}
+
+std::vector<RefusedFile> refused_files(const std::string& folder) {
+  const auto dir = source_dir() / "tests/data" / folder;
   REQUIRE(std::filesystem::is_directory(dir));
-  std::vector<std::filesystem::path> files;
+  std::vector<RefusedFile> files;
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-    if (entry.path().extension() == ".toml") files.push_back(entry.path());
-  }
-  std::sort(files.begin(), files.end());
-  CHECK(files.size() >= 25);
-  for (const auto& path : files) {
-    CAPTURE(path.string());
-    std::ifstream in(path);
-    std::string first_line, second_line;
-    std::getline(in, first_line);
-    std::getline(in, second_line);
+    if (entry.path().extension() != ".toml") continue;
+    CAPTURE(entry.path().string());
+    std::string text = read_bytes(entry.path());
+    if (text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);  // a byte-order mark
+    const std::string first_line = take_line(text);
+    const std::string second_line = take_line(text);
     const std::string tag = "# expect-key:";
     REQUIRE(first_line.rfind(tag, 0) == 0);
     CHECK(second_line.rfind("# why:", 0) == 0);
     std::string expected = first_line.substr(tag.size());
     expected.erase(0, expected.find_first_not_of(' '));
-    expected.erase(expected.find_last_not_of(" \r") + 1);
+    expected.erase(expected.find_last_not_of(' ') + 1);
+    files.push_back({entry.path(), expected, text});
+  }
+  std::sort(files.begin(), files.end(),
+            [](const RefusedFile& a, const RefusedFile& b) { return a.path < b.path; });
+  return files;
+}
+
+// The parts of a dotted key as they may appear in the file: `particles.list[0].position`
+// -> particles, list, position; `materials."a b"` -> materials, a b.
+std::vector<std::string> key_parts(const std::string& key) {
+  std::vector<std::string> parts;
+  std::string part;
+  bool quoted = false;
+  for (std::size_t i = 0; i < key.size(); ++i) {
+    const char c = key[i];
+    if (c == '\\' && quoted && i + 1 < key.size()) {
+      part += c;
+      part += key[++i];
+    } else if (c == '"') {
+      quoted = !quoted;
+    } else if (c == '.' && !quoted) {
+      parts.push_back(part);
+      part.clear();
+    } else {
+      part += c;
+    }
+  }
+  parts.push_back(part);
+  for (std::string& p : parts) {
+    if (const auto bracket = p.find('['); bracket != std::string::npos) p.erase(bracket);
+    if (p.size() > 3 && p.compare(p.size() - 3, 3, "...") == 0) p.erase(p.size() - 3);
+  }
+  return parts;
+}
+
+// Line `n` (1-based) of `text`.
+std::string line_of(const std::string& text, unsigned n) {
+  std::string rest = text;
+  std::string line;
+  for (unsigned i = 0; i < n && !rest.empty(); ++i) line = take_line(rest);
+  return line;
+}
+
+// A second per file in an optimised build; sanitizers and unoptimised builds get ten.
+#if defined(NDEBUG) && !defined(__SANITIZE_ADDRESS__)
+constexpr double kSecondsPerFile = 1.0;
+#else
+constexpr double kSecondsPerFile = 10.0;
+#endif
+
+// Loads every file of `folder`: each must be refused with a SceneError naming the file and
+// the expected key, quickly.
+void check_refused(const std::string& folder, std::size_t at_least) {
+  const std::vector<RefusedFile> files = refused_files(folder);
+  CHECK(files.size() >= at_least);
+  for (const RefusedFile& f : files) {
+    CAPTURE(f.path.string());
+    const auto start = std::chrono::steady_clock::now();
     bool threw = false;
     try {
-      (void)dem::load_scene_file(path.string());
+      (void)dem::load_scene_file(f.path.string());
     } catch (const dem::SceneError& e) {
       threw = true;
       CAPTURE(e.what());
-      CHECK(e.key() == expected);
-      CHECK(e.file() == path.string());
+      CHECK(e.key() == f.expected_key);
+      CHECK(e.file() == f.path.string());
+      CHECK(std::string(e.what()).find('\r') == std::string::npos);
     }
     CHECK(threw);
+    CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < kSecondsPerFile);
   }
+}
+
+// Where the key (or the table it belongs in) is in the file, the error names its line, and
+// that line mentions a part of the key. Text and TOML errors (no key) always have a line.
+// Returns how many files had their line checked.
+std::size_t check_lines(const std::string& folder) {
+  std::size_t checked = 0;
+  for (const RefusedFile& f : refused_files(folder)) {
+    CAPTURE(f.path.string());
+    try {
+      (void)dem::load_scene_file(f.path.string());
+    } catch (const dem::SceneError& e) {
+      CAPTURE(e.what());
+      const std::string full_text = read_bytes(f.path);
+      if (f.expected_key.empty()) {
+        CHECK(e.line() > 0);
+        ++checked;
+        continue;
+      }
+      const std::vector<std::string> parts = key_parts(f.expected_key);
+      const bool in_file = std::any_of(parts.begin(), parts.end(), [&](const std::string& p) {
+        return f.body.find(p) != std::string::npos;
+      });
+      if (!in_file) continue;
+      REQUIRE(e.line() > 0);
+      const std::string line = line_of(full_text, e.line());
+      CAPTURE(line);
+      CHECK(std::any_of(parts.begin(), parts.end(),
+                        [&](const std::string& p) { return line.find(p) != std::string::npos; }));
+      ++checked;
+    }
+  }
+  return checked;
+}
+
+}  // namespace
+
+TEST_CASE("every scene in tests/data/bad_scenes is refused with the expected key") {
+  check_refused("bad_scenes", 25);
+}
+
+TEST_CASE("every scene in tests/data/hostile is refused with the expected key, in time") {
+  check_refused("hostile", 30);
+}
+
+TEST_CASE("errors name the line of the key, or of its table, wherever it is in the file") {
+  // All but the files whose missing key is not in them (missing_run, missing_materials,
+  // only_comments).
+  CHECK(check_lines("bad_scenes") >= refused_files("bad_scenes").size() - 2);
+  CHECK(check_lines("hostile") >= refused_files("hostile").size() - 1);
+}
+
+TEST_CASE("a byte-order mark and CRLF line ends are accepted; a lone CR is not") {
+  const dem::Scene plain = dem::load_scene_text(kPairScene, "pair.toml");
+  std::string crlf;
+  for (const char c : std::string(kPairScene)) crlf += c == '\n' ? std::string("\r\n") : std::string(1, c);
+  check_same_scene(plain, dem::load_scene_text("\xEF\xBB\xBF" + crlf, "pair.toml"));
+  check_same_scene(plain, dem::load_scene_text("\xEF\xBB\xBF" + std::string(kPairScene), "pair.toml"));
+  std::string lone_cr = kPairScene;
+  lone_cr.at(lone_cr.find("\nx_length")) = '\r';  // after [domain], on line 2
+  const auto lone = error_of(lone_cr);
+  CHECK(lone.line() == 2);
+  CHECK(lone.reason().find("carriage return") != std::string::npos);
+}
+
+TEST_CASE("text that is not a scene is refused at its line and column, before toml11 reads it") {
+  CHECK(error_of("").key() == "domain");  // an empty text is an empty scene
+  SUBCASE("a NUL byte") {
+    const auto e = error_of(std::string("[domain]\nx_length = 1\0", 22) + "\n");
+    CHECK(e.line() == 2);
+    CHECK(e.reason() ==
+          "column 13: control character U+0000 (NUL) in the text; TOML allows none but tab (a "
+          "binary file?)");
+  }
+  SUBCASE("invalid UTF-8, and valid UTF-8 counted as one column per character") {
+    const auto e = error_of("# é \xFF\n");
+    CHECK(e.line() == 1);
+    CHECK(e.reason().rfind("column 5: invalid UTF-8 (byte 0xFF)", 0) == 0);
+  }
+  SUBCASE("deep nesting and long dotted keys, but not inside strings or comments") {
+    CHECK(error_of("a = " + std::string(17, '[') + std::string(17, ']') + "\n")
+              .reason()
+              .find("nested more than 16") != std::string::npos);
+    CHECK(error_of("a = " + std::string(16, '[') + std::string(16, ']') + "\n").key() == "a");  // unknown key
+    CHECK(error_of("a.b.c.d.e.f.g.h.i = 1\n").reason().find("more than 8 parts") != std::string::npos);
+    CHECK(error_of("[a.b.c.d.e.f.g.h.i]\n").reason().find("more than 8 parts") != std::string::npos);
+    CHECK(error_of("x = { a.b.c.d.e.f.g.h.i = 1 }\n").reason().find("more than 8 parts") !=
+          std::string::npos);
+    const std::string brackets(1000, '[');
+    for (const std::string& quoted :
+         {"\"" + brackets + "\"", "'" + brackets + "'", "\"\"\"" + brackets + "\"\"\"",
+          "'''\n" + brackets + "\n'''", "\"\\\"" + brackets + "\""}) {
+      CAPTURE(quoted);
+      CHECK(error_of("description = " + quoted + " # " + brackets + "\n" + "a = 1\n").key() == "a");
+    }
+    // Dots in floats and in quoted keys are no key parts.
+    CHECK(error_of("x = [1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5, 8.5, 9.5]\n").key() == "x");
+    CHECK(error_of("\"a.b.c.d.e.f.g.h.i\" = 1\n").key() == "\"a.b.c.d.e.f.g.h.i\"");
+  }
+  SUBCASE("more than 128 values on a line") {
+    std::string line = "a = [0";
+    for (int i = 0; i < 200; ++i) line += ", 0";
+    CHECK(error_of(line + "]\n").reason().find("more than 128 values on one line") != std::string::npos);
+  }
+  SUBCASE("more than 1 MiB") {
+    const auto e = error_of(std::string(kPairScene) + "#" + std::string(std::size_t{1} << 20, 'x') + "\n");
+    CHECK(e.key().empty());
+    CHECK(e.reason().find("at most 1048576 bytes") != std::string::npos);
+  }
+  SUBCASE("a TOML error quoting a long line is shortened") {
+    const auto e = error_of("description = \"" + std::string(100000, 'x') + "\" x\n");
+    CHECK(e.line() == 1);
+    CHECK(std::string(e.what()).size() < 2000);
+  }
+}
+
+TEST_CASE("numbers that toml11 would silently change are refused, from the file and from --set") {
+  const auto with = [](const std::string& from, const std::string& to) {
+    std::string text = kPairScene;
+    return text.replace(text.find(from), from.size(), to);
+  };
+  CHECK(error_of(with("density = 1500.0", "density = 1e400")).reason().find("too large for a double") !=
+        std::string::npos);
+  CHECK(error_of(with("density = 1500.0", "density = 1_0e-4_00")).reason().find("too small") !=
+        std::string::npos);
+  CHECK(error_of(with("density = 1500.0", "density = 4.9e-324")).reason().find("subnormal") !=
+        std::string::npos);
+  const auto e = error_of(kPairScene, {"particles.lattice.counts=[9223372036854775808, 1, 1]"});
+  CHECK(e.key() == "particles.lattice.counts");
+  CHECK(e.file() == "x.toml (--set)");
+  CHECK(e.reason().find("out of range") != std::string::npos);
+  CHECK(error_of(kPairScene, {"run.time=-1e400"}).reason().find("too large") != std::string::npos);
+  CHECK(error_of(kPairScene, {"run.time=" + std::string(40, '[') + std::string(40, ']')})
+            .reason()
+            .find("nested more than 16") != std::string::npos);
+  // Large but representable numbers are read as they are.
+  CHECK(dem::load_scene_text(with("stiffness = 1500.0", "stiffness = 1.7976931348623157e308"), "x.toml")
+            .linear.stiffness_n_per_m == std::numeric_limits<double>::max());
+}
+
+TEST_CASE(
+    "only regular files are read: directories, FIFOs, devices, loops and unreadable files are refused") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("dem_test_scene_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto refusal = [](const fs::path& path) {
+    try {
+      (void)dem::load_scene_file(path.string());
+    } catch (const dem::SceneError& e) {
+      CHECK(e.file() == path.string());
+      CHECK(e.key().empty());
+      return e.reason();
+    }
+    FAIL("expected a SceneError for " << path);
+    return std::string();
+  };
+  CHECK(refusal(dir) == "cannot open file (it is a directory)");
+  CHECK(refusal("/dev/zero").find("a character device") != std::string::npos);  // would read forever
+
+  const fs::path fifo = dir / "fifo.toml";  // would block without a writer
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  CHECK(refusal(fifo).find("a FIFO") != std::string::npos);
+
+  const fs::path loop = dir / "loop.toml";
+  fs::create_symlink(loop, loop);
+  CHECK(refusal(loop).find("cannot open file: Too many levels of symbolic links") == 0);
+
+  const fs::path large = dir / "large.toml";
+  std::ofstream(large) << std::string(kPairScene) << '#' << std::string(std::size_t{2} << 20, 'x') << '\n';
+  CHECK(refusal(large).find("larger than 1048576 bytes") != std::string::npos);
+
+  const fs::path unreadable = dir / "unreadable.toml";
+  std::ofstream(unreadable) << kPairScene;
+  fs::permissions(unreadable, fs::perms::none);
+  if (::access(unreadable.c_str(), R_OK) == 0) {
+    MESSAGE("running with permission to read any file (root?): the unreadable case is skipped");
+  } else {
+    CHECK(refusal(unreadable) == "cannot open file: Permission denied");
+  }
+
+  const fs::path empty = dir / "empty.toml";
+  std::ofstream{empty};
+  try {
+    (void)dem::load_scene_file(empty.string());
+    FAIL("expected a SceneError");
+  } catch (const dem::SceneError& e) {
+    CHECK(e.key() == "domain");
+  }
+  fs::remove_all(dir);
 }
