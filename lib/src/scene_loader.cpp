@@ -613,25 +613,37 @@ std::string readable_toml_message(std::string_view message) {
 // named tables ([materials.NAME]) and arrays of tables ([[particles.list]]) are checked
 // structurally before anything is read, so an unknown key is always reported first.
 struct Schema {
+  struct Entry;  // a key and its schema
   enum class Kind { leaf, table, named_tables, array_of_tables };
   Kind kind = Kind::leaf;
   // For table: the keys. For named_tables and array_of_tables: the keys of each entry.
-  std::vector<std::pair<std::string, Schema>> children;
+  // (A vector of a struct declared later: std::pair<std::string, Schema> would need Schema
+  // complete here, which clang's libstdc++ checks.)
+  std::vector<Entry> children;
 
-  const Schema* child(std::string_view name) const {
-    for (const auto& [k, s] : children) {
-      if (k == name) return &s;
-    }
-    return nullptr;
-  }
-  std::vector<std::string> names() const {
-    std::vector<std::string> out;
-    for (const auto& kv : children) out.push_back(kv.first);
-    return out;
-  }
+  const Schema* child(std::string_view name) const;
+  std::vector<std::string> names() const;
 };
 
-using Entries = std::vector<std::pair<std::string, Schema>>;
+struct Schema::Entry {
+  std::string key;
+  Schema schema;
+};
+
+const Schema* Schema::child(std::string_view name) const {
+  for (const auto& [k, s] : children) {
+    if (k == name) return &s;
+  }
+  return nullptr;
+}
+
+std::vector<std::string> Schema::names() const {
+  std::vector<std::string> out;
+  for (const auto& entry : children) out.push_back(entry.key);
+  return out;
+}
+
+using Entries = std::vector<Schema::Entry>;
 Schema leaf() { return {}; }
 Schema table(Entries children) { return {Schema::Kind::table, std::move(children)}; }
 Schema named_tables(Entries children) { return {Schema::Kind::named_tables, std::move(children)}; }
