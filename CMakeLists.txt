@@ -19,6 +19,7 @@ endif()
 
 option(DEM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DEM_WERROR "Treat compiler warnings as errors" OFF)
+option(DEM_FUZZ "Build the libFuzzer target fuzz/fuzz_scene (clang; tools/fuzz.sh)" OFF)
 # dem is built from source where it runs, so tuning for the build machine's CPU (FMA, AVX)
 # is safe and worth about 1.6x in the pair loop (docs/performance.md).
 option(DEM_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
@@ -37,6 +38,17 @@ if(DEM_SANITIZE)
   target_link_options(dem_compile_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+if(DEM_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(WARNING "DEM_FUZZ needs clang (libFuzzer); fuzz_scene is not built. Use tools/fuzz.sh.")
+  set(DEM_FUZZ OFF)
+endif()
+if(DEM_FUZZ)
+  # Coverage for the fuzzer and its sanitizers in every target, so in the scene loader.
+  target_compile_options(dem_compile_options INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(dem_compile_options INTERFACE -fsanitize=address,undefined)
+endif()
+
 find_package(Boost 1.74 REQUIRED COMPONENTS graph)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(SUNDIALS 6.4 REQUIRED)
@@ -49,6 +61,9 @@ add_subdirectory(graph)
 add_subdirectory(lib)
 add_subdirectory(integrators)
 add_subdirectory(tools)
+if(DEM_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(BUILD_TESTING)
   find_package(doctest REQUIRED)

@@ -7,6 +7,8 @@ DEM_PACKAGES=(
   doctest-dev libtoml11-dev libcli11-dev libfmt-dev
   python3 python3-numpy python3-h5py python3-matplotlib
 )
+# Only for the fuzz build (tools/fuzz.sh): clang and its libFuzzer and sanitizer runtimes.
+DEM_FUZZ_PACKAGES=(clang libclang-rt-14-dev)
 
 dem_install_dependencies() {
   local missing=()
