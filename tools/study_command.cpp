@@ -403,40 +403,48 @@ int study_command(const StudyRequest& request) {
                           sci(finest_fixed->event_state_error), finest_fixed->seconds / a.seconds);
     }
     md << "\n### What accuracy costs in time\n\n"
-          "Least-squares slope of log(error) against log(wall time) along each ladder (-1: halving the error doubles "
-          "the time; -2: it costs a factor 1.41). Each adaptive setting controls one error: the tolerance the JKR "
-          "sub-steps (problem set (a)), the macro step the bed's linear contacts (bed (b)); a slope along a ladder "
-          "that does not control an error is not shown.\n\n"
-          "| ladder | (a) rebound error | (a) chain error | (b) first-rupture error |\n| --- | --- | --- | --- |\n";
+          "Along each ladder: the error at its two ends, the wall time at its two ends, and, where the time spans "
+          "more than a factor 2, the least-squares slope of log(error) against log(time) (-1: halving the error "
+          "doubles the time). Each adaptive setting controls one error: the tolerance the JKR sub-steps (problem "
+          "set (a)), the macro step the bed's linear contacts (bed (b)).\n\n"
+          "| ladder | error | first -> last | wall s, first -> last | slope |\n| --- | --- | --- | --- | --- |\n";
     auto is_macro = [](const Setting& st) { return st.integrator == "multirate" && st.dt_s > 0.0; };
     auto is_default_multirate = [](const Setting& st) {
       return st.integrator == "multirate" && st.dt_s == 0.0 && st.tolerance == 1e-6;
     };
-    struct Ladder {
-      const char* name;
-      std::function<bool(const Setting&)> member;
-      bool a, b;
+    auto summary_row = [&](const std::string& ladder, const std::string& error,
+                           const std::vector<std::pair<double, double>>& points) {
+      if (points.size() < 2) return;
+      const double t0 = points.front().first, t1 = points.back().first;
+      const std::string slope_text = t1 > 2.0 * t0 ? fmt::format("{:.2f}", slope(points)) : std::string("(time flat)");
+      md << fmt::format("| {} | {} | {} -> {} | {:.3g} -> {:.3g} | {} |\n", ladder, error, sci(points.front().second),
+                        sci(points.back().second), t0, t1, slope_text);
     };
-    const std::vector<Ladder> ladders = {
-        {"fixed, dt = t_c/25 ... t_c/3200", [](const Setting& st) { return st.integrator == "fixed"; }, true, true},
-        {"multirate, tolerance 1e-2 ... 1e-7 (macro t_c/50)",
-         [](const Setting& st) { return st.integrator == "multirate" && st.dt_s == 0.0; }, true, false},
-        {"hybrid, tolerance 1e-2 ... 1e-7 (macro t_c/50)", [](const Setting& st) { return st.integrator == "hybrid"; },
-         true, false},
-        {"multirate, macro step t_c/50 ... t_c/400 (tolerance 1e-6 ... 1e-8)",
-         [&](const Setting& st) { return is_macro(st) || is_default_multirate(st); }, false, true}};
-    for (const Ladder& l : ladders) {
-      std::vector<std::pair<double, double>> rebound, chain_points, rupture;
+    for (const char* kind : {"fixed", "multirate", "hybrid"}) {
+      std::vector<std::pair<double, double>> rebound, chain_points;
       for (const ProblemResult& r : problem_results)
-        if (l.member(r.setting)) {
+        if (r.setting.integrator == kind && (std::string(kind) == "fixed" || r.setting.dt_s == 0.0)) {
           rebound.emplace_back(r.seconds, r.rebound_error);
           chain_points.emplace_back(r.seconds, r.chain_error);
         }
-      for (const BedResult& r : bed)
-        if (l.member(r.setting) && &r != finest) rupture.emplace_back(r.seconds, rupture_error(r));
-      auto cell = [&](bool shown, double value) { return shown ? fmt::format("{:.2f}", value) : std::string("-"); };
-      md << fmt::format("| {} | {} | {} | {} |\n", l.name, cell(l.a, slope(rebound)), cell(l.a, slope(chain_points)),
-                        cell(l.b, slope(rupture)));
+      const std::string name = std::string(kind) == "fixed" ? "fixed, t_c/25 ... t_c/3200"
+                                                            : std::string(kind) + ", tolerance 1e-2 ... 1e-7";
+      summary_row(name, "(a) rebound", rebound);
+      summary_row(name, "(a) chain", chain_points);
+    }
+    {
+      std::vector<std::pair<double, double>> fixed_rupture, macro_rupture, fixed_state;
+      for (const BedResult& r : bed) {
+        if (r.setting.integrator == "fixed") {
+          fixed_rupture.emplace_back(r.seconds, rupture_error(r));
+          fixed_state.emplace_back(r.seconds, r.event_state_error);
+        }
+        if ((is_macro(r.setting) || is_default_multirate(r.setting)) && &r != finest)
+          macro_rupture.emplace_back(r.seconds, rupture_error(r));
+      }
+      summary_row("fixed, t_c/25 ... t_c/3200", "(b) first rupture", fixed_rupture);
+      summary_row("fixed, t_c/25 ... t_c/3200", "(b) event state", fixed_state);
+      summary_row("multirate, macro step t_c/50 ... t_c/400", "(b) first rupture", macro_rupture);
     }
     md << "\n## (c) A granular gas over the vibrating wall\n\n"
           "`data/scenes/granular_gas.toml` (4096 particles, solid fraction 0.065, 0.5 m/s, wall at A = 11.25 d, "
