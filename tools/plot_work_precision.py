@@ -26,7 +26,7 @@ def main(csv_path, png_path):
         for kind, (color, marker) in STYLE.items():
             pts = [(float(r["seconds"]), float(r[column])) for r in rows
                    if r["part"] == part and r["integrator"] == kind and r[column] not in ("", "nan")]
-            pts = [(t, max(e, 1e-18)) for t, e in pts]
+            pts = [(t, e) for t, e in pts if e > 0.0]  # the reference run itself has no error to plot
             if pts:
                 pts.sort()
                 ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker=marker, color=color, label=kind,
