@@ -26,9 +26,10 @@ inline std::string environment(const char* name) {
 
 inline std::string shell_quote(const std::string& s) { return "'" + s + "'"; }
 
-// Runs `dem ARGS` and collects its output and exit status.
-inline DemResult run_dem(const std::string& args) {
-  const std::string command = shell_quote(environment("DEM_EXE")) + " " + args + " 2>&1";
+// Runs `dem ARGS` and collects its output and exit status; stopped after 60 s (a hang is a
+// failure, not a stuck test). `prefix` runs it under another program (e.g. setpriv).
+inline DemResult run_dem(const std::string& args, const std::string& prefix = "") {
+  const std::string command = "timeout 60 " + prefix + shell_quote(environment("DEM_EXE")) + " " + args + " 2>&1";
   DemResult r;
   FILE* pipe = popen(command.c_str(), "r");
   REQUIRE(pipe != nullptr);

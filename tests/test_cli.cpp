@@ -2,6 +2,8 @@
 // that are not regular files) is refused with exit status 2, a message naming the file and
 // the key, and no output file.
 #include <doctest/doctest.h>
+
+#include "run_dem.hpp"
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -19,38 +21,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
+using Result = dem::test::DemResult;
+using dem::test::environment;
 
-std::string env(const char* name) {
-  const char* v = std::getenv(name);
-  REQUIRE_MESSAGE(v != nullptr, name << " must be set (ctest sets it)");
-  return v;
-}
-
-std::string quote(const std::string& s) { return "'" + s + "'"; }
-
-// `dem ARGS`, stopped after 60 s (a hang is a failure, not a stuck test); `prefix` runs it
-// under another program.
-Result run(const std::string& args, const std::string& prefix = "") {
-  const std::string command = "timeout 60 " + prefix + quote(env("DEM_EXE")) + " " + args + " 2>&1";
-  Result r;
-  FILE* pipe = popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe)) r.output += buffer.data();
-  const int raw = pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
-
-fs::path scratch_dir() {
-  fs::path dir = fs::temp_directory_path() / ("dem_test_cli_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return dir;
-}
+std::string env(const char* name) { return environment(name); }
+std::string quote(const std::string& s) { return dem::test::shell_quote(s); }
+Result run(const std::string& args, const std::string& prefix = "") { return dem::test::run_dem(args, prefix); }
+fs::path scratch_dir() { return dem::test::scratch_directory("cli"); }
 
 // "# expect-key: a.b.c" on one of the first lines of a bad scene file.
 std::string expected_key(const fs::path& file) {
