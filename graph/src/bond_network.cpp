@@ -313,6 +313,21 @@ void BondNetwork::note_overlap(ParticleId i, ParticleId j, double overlap_m) {
 
 std::size_t BondNetwork::bond_count() const { return boost::num_edges(impl_->g); }
 
+std::vector<BondNetwork::BondEntry> BondNetwork::current_bonds() const {
+  const Impl& m = *impl_;
+  std::vector<BondEntry> bonds;
+  bonds.reserve(boost::num_edges(m.g));
+  for (auto [it, end] = boost::edges(m.g); it != end; ++it) {
+    ParticleId i = m.members[boost::source(*it, m.g)];
+    ParticleId j = m.members[boost::target(*it, m.g)];
+    if (i > j) std::swap(i, j);
+    bonds.push_back({i, j, m.g[*it]});
+  }
+  std::sort(bonds.begin(), bonds.end(),
+            [](const BondEntry& a, const BondEntry& b) { return a.i != b.i ? a.i < b.i : a.j < b.j; });
+  return bonds;
+}
+
 std::size_t BondNetwork::cluster_count() const { return impl_->components; }
 
 std::size_t BondNetwork::largest_cluster_size() const { return impl_->largest; }

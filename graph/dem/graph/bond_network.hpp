@@ -49,6 +49,13 @@ class BondNetwork {
   void note_overlap(ParticleId i, ParticleId j, double overlap_m);
 
   std::size_t bond_count() const;
+  // Every current bond, sorted by (i, j) with i < j (for checkpoints).
+  struct BondEntry {
+    ParticleId i = 0;
+    ParticleId j = 0;
+    Bond bond;
+  };
+  std::vector<BondEntry> current_bonds() const;
   std::size_t cluster_count() const;              // connected components (singletons count)
   std::size_t largest_cluster_size() const;
   std::size_t cluster_size_of(ParticleId id) const;  // throws std::logic_error for a non-member
