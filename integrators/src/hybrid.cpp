@@ -22,6 +22,24 @@ std::vector<std::pair<std::string, double>> Hybrid::report() const {
   return r;
 }
 
+// was_free_ (the certificates of the last interval) only feeds the certification check,
+// but is restored so that the resumed run counts exactly as an uninterrupted one.
+void Hybrid::save_state(StateRecord& r) const {
+  Multirate::save_state(r);
+  r.set("hybrid_intervals", hybrid_stats_.intervals);
+  r.set("hybrid_free_particle_steps", hybrid_stats_.free_particle_steps);
+  r.set("hybrid_certification_failures", hybrid_stats_.certification_failures);
+  r.set("hybrid_was_free", was_free_, "1", "1 for each particle certified free for the last interval (engine order)");
+}
+
+void Hybrid::load_state(const StateRecord& r) {
+  Multirate::load_state(r);
+  hybrid_stats_.intervals = r.count("hybrid_intervals");
+  hybrid_stats_.free_particle_steps = r.count("hybrid_free_particle_steps");
+  hybrid_stats_.certification_failures = r.count("hybrid_certification_failures");
+  was_free_ = r.get<std::vector<std::uint8_t>>("hybrid_was_free");
+}
+
 void Hybrid::classify(const System& system, double d) {
   const ParticleArrays& p = system.particles();
   const std::size_t n = p.size();

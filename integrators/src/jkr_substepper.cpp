@@ -21,6 +21,24 @@ JkrSubstepper::JkrSubstepper(JkrSubstepperSettings settings)
     : settings_(settings),
       controller_(StepSizeControllerSettings{2.0, 0.9, 0.2, 4.0, settings.min_step_s, settings.max_step_s}) {}
 
+void JkrSubstepper::save_state(StateRecord& r) const {
+  r.set("jkr_step", step_s_, "s", "");
+  r.set("jkr_intervals", stats_.intervals);
+  r.set("jkr_substeps", stats_.substeps);
+  r.set("jkr_rejected", stats_.rejected);
+  r.set("jkr_events", stats_.events);
+  r.set("jkr_particle_substeps", stats_.particle_substeps);
+}
+
+void JkrSubstepper::load_state(const StateRecord& r) {
+  step_s_ = r.real("jkr_step");
+  stats_.intervals = r.count("jkr_intervals");
+  stats_.substeps = r.count("jkr_substeps");
+  stats_.rejected = r.count("jkr_rejected");
+  stats_.events = r.count("jkr_events");
+  stats_.particle_substeps = r.count("jkr_particle_substeps");
+}
+
 double JkrSubstepper::overlap(const ActivePair& p, const std::vector<Vec3>& x) const {
   const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
   return p.term->law().contact_distance() - norm(d);

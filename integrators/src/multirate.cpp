@@ -74,6 +74,23 @@ void Multirate::macro_step(System& system, double opening_kick, double h) {
   if (h > settings_.base_step_s) ++grown_steps_;
 }
 
+void Multirate::save_state(StateRecord& r) const {
+  Integrator::save_state(r);
+  r.set("base_step", settings_.base_step_s, "s");
+  r.set("next_step", next_step_s_, "s");
+  r.set("grown_steps", grown_steps_);
+  substepper_.save_state(r);
+}
+
+void Multirate::load_state(const StateRecord& r) {
+  if (r.real("base_step") != settings_.base_step_s)
+    throw std::runtime_error("checkpoint: the base step differs from the scene's");
+  Integrator::load_state(r);
+  next_step_s_ = r.real("next_step");
+  grown_steps_ = r.count("grown_steps");
+  substepper_.load_state(r);
+}
+
 std::vector<std::pair<std::string, double>> Multirate::report() const {
   auto r = Integrator::report();
   const JkrSubstepperStats& s = substepper_.stats();

@@ -1,8 +1,38 @@
 #include "dem/integrators/velocity_verlet.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 namespace dem {
+
+void Integrator::save_state(StateRecord& r) const {
+  r.set("kind", kind());
+  r.set("macro_steps", stats_.macro_steps);
+  r.set("particle_steps", stats_.particle_steps);
+  r.set("force_evaluations", stats_.force_evaluations);
+}
+
+void Integrator::load_state(const StateRecord& r) {
+  const std::string& saved = r.get<std::string>("kind");
+  if (saved != kind())
+    throw std::runtime_error("checkpoint: integrator kind '" + saved + "', the scene's is '" + kind() + "'");
+  stats_.macro_steps = r.count("macro_steps");
+  stats_.particle_steps = r.count("particle_steps");
+  stats_.force_evaluations = r.count("force_evaluations");
+}
+
+// Time is t0 + n h: the start time and the step count (macro_steps) carry it on exactly.
+void VelocityVerlet::save_state(StateRecord& r) const {
+  Integrator::save_state(r);
+  r.set("step", step_s_, "s");
+  r.set("start_time", start_time_s_, "s");
+}
+
+void VelocityVerlet::load_state(const StateRecord& r) {
+  if (r.real("step") != step_s_) throw std::runtime_error("checkpoint: the time step differs from the scene's");
+  Integrator::load_state(r);
+  start_time_s_ = r.real("start_time");
+}
 
 std::uint64_t Integrator::advance_to(System& system, double t_target, std::uint64_t max_steps) {
   std::uint64_t steps = 0;

@@ -8,6 +8,7 @@
 // bond events up to that time are in the bond network.
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "dem/neighbor/neighbor_search.hpp"
 #include "dem/particles.hpp"
 #include "dem/scene/scene.hpp"
+#include "dem/state_record.hpp"
 
 namespace dem {
 
@@ -129,6 +131,21 @@ class System {
   double mechanical_energy() const;
   double wall_work() const { return wall_work_j_; }
   double initial_mechanical_energy() const { return initial_energy_j_; }
+
+  // Checkpoints (docs/output.md, "/checkpoint"). save_state records everything that
+  // influences the future: time; positions, velocities and forces; the neighbour search's
+  // reference positions (the lists, and so the order of the force sums, are a function of
+  // them); the current bonds with their history and the length of the event log; the energy
+  // bookkeeping; the last evaluation's linear-contact flag. Throws std::logic_error in
+  // restricted mode (a hybrid interval is under way: the state is not synchronised).
+  void save_state(StateRecord& record) const;
+  // Restores a saved state into a System built from the same scene: rebuilds the bond
+  // network by replaying `event_log` (the run's first event_count events, from the file),
+  // checks it against the saved bonds and restores their loading history; rebuilds the
+  // neighbour lists from the saved reference positions; then sets positions, velocities,
+  // forces and the rest. No force evaluation: the state is exactly the saved one. Throws
+  // std::runtime_error if the record does not fit this System.
+  void load_state(const StateRecord& record, std::span<const graph::BondEvent> event_log);
 
  private:
   void rebuild_neighbors();

@@ -399,6 +399,111 @@ void System::unrestrict() {
   }
 }
 
+void System::save_state(StateRecord& r) const {
+  if (restricted_) throw std::logic_error("System::save_state: restricted mode (a hybrid interval is under way)");
+  r.set("time", time_s_, "s", "simulated time");
+  r.set("id", std::vector<std::uint32_t>(particles_.id.begin(), particles_.id.end()), "1",
+        "particle id of each engine index");
+  r.set("position", particles_.position, "m", "particle positions, engine order");
+  r.set("velocity", particles_.velocity, "m/s", "particle velocities, engine order");
+  r.set("force", particles_.force, "N",
+        "contact and wall forces of the last evaluation, engine order (velocity Verlet's saw the half-step velocity)");
+  r.set("reference_position", neighbors_.reference_positions(), "m",
+        "positions at the last neighbour build, engine order");
+  r.set("wall_work", wall_work_j_, "J");
+  r.set("wall_power", wall_power_w_, "W");
+  r.set("wall_power_time", wall_power_time_s_, "s");
+  r.set("initial_mechanical_energy", initial_energy_j_, "J");
+  r.set("linear_contacts_active", std::uint64_t{linear_contacts_active_});
+  r.set("force_evaluations", force_evaluations_);
+  r.set("neighbor_builds", neighbors_.build_count());
+  if (bonds_) {
+    const auto bonds = bonds_->current_bonds();
+    std::vector<std::uint32_t> i(bonds.size()), j(bonds.size());
+    std::vector<double> formed_at(bonds.size()), max_overlap(bonds.size());
+    for (std::size_t k = 0; k < bonds.size(); ++k) {
+      i[k] = bonds[k].i;
+      j[k] = bonds[k].j;
+      formed_at[k] = bonds[k].bond.formed_at_s;
+      max_overlap[k] = bonds[k].bond.max_overlap_m;
+    }
+    r.set("bond_i", std::move(i), "1", "first particle id of each current bond, i < j");
+    r.set("bond_j", std::move(j), "1", "second particle id of each current bond");
+    r.set("bond_formed_at", std::move(formed_at), "s", "formation time of each current bond");
+    r.set("bond_max_overlap", std::move(max_overlap), "m", "largest overlap of each current bond while bonded");
+    r.set("event_count", std::uint64_t{bonds_->event_count()});
+  }
+}
+
+void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> event_log) {
+  const std::size_t n = particles_.size();
+  auto fail = [](const std::string& what) { throw std::runtime_error("checkpoint does not fit the scene: " + what); };
+  const auto& id = r.get<std::vector<std::uint32_t>>("id");
+  const auto& position = r.get<std::vector<Vec3>>("position");
+  const auto& velocity = r.get<std::vector<Vec3>>("velocity");
+  const auto& force = r.get<std::vector<Vec3>>("force");
+  const auto& reference = r.get<std::vector<Vec3>>("reference_position");
+  if (id.size() != n || position.size() != n || velocity.size() != n || force.size() != n || reference.size() != n)
+    fail(fmt::format("it holds {} particles, the scene {}", position.size(), n));
+  for (std::size_t i = 0; i < n; ++i)
+    if (id[i] != particles_.id[i]) fail("particle order");
+
+  // The bond network: replay the event log, then the loading history of the current bonds.
+  if (bonds_) {
+    if (!r.has("event_count")) fail("no bond state, but the scene has cohesion");
+    const std::uint64_t events = r.count("event_count");
+    if (event_log.size() != events) fail(fmt::format("{} events given, {} in the checkpoint", event_log.size(), events));
+    const auto members = bonds_->members();
+    graph::BondNetwork network(std::vector<ParticleId>(members.begin(), members.end()), n);
+    try {
+      for (const graph::BondEvent& e : event_log) network.record(e);
+    } catch (const std::logic_error& e) {
+      fail(std::string("the event log does not replay: ") + e.what());
+    }
+    const auto& bi = r.get<std::vector<std::uint32_t>>("bond_i");
+    const auto& bj = r.get<std::vector<std::uint32_t>>("bond_j");
+    const auto& formed_at = r.get<std::vector<double>>("bond_formed_at");
+    const auto& max_overlap = r.get<std::vector<double>>("bond_max_overlap");
+    if (bj.size() != bi.size() || formed_at.size() != bi.size() || max_overlap.size() != bi.size() ||
+        network.bond_count() != bi.size())
+      fail(fmt::format("{} bonds saved, {} after replaying the event log", bi.size(), network.bond_count()));
+    for (std::size_t k = 0; k < bi.size(); ++k) {
+      const graph::Bond* bond = network.bond(bi[k], bj[k]);
+      if (bond == nullptr || bond->formed_at_s != formed_at[k])
+        fail(fmt::format("bond ({}, {}) does not match the event log", bi[k], bj[k]));
+      network.note_overlap(bi[k], bj[k], max_overlap[k]);
+    }
+    *bonds_ = std::move(network);
+  } else if (r.has("event_count")) {
+    fail("bond state, but the scene has no cohesion");
+  }
+
+  // The neighbour lists as they were built from the reference positions (the build wraps x
+  // and y into the box, which leaves wrapped positions unchanged), then the current state.
+  restricted_ = false;
+  rebuild_pending_ = false;
+  active_.clear();
+  particles_.position = reference;
+  neighbors_.build(particles_, pair_lists_);
+  if (neighbors_.reference_positions() != reference) fail("reference positions outside the box");
+  for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
+  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
+  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
+  neighbors_.restore_build_count(r.count("neighbor_builds"));
+
+  particles_.position = position;
+  particles_.velocity = velocity;
+  particles_.force = force;
+  time_s_ = r.real("time");
+  wall_work_j_ = r.real("wall_work");
+  wall_power_w_ = r.real("wall_power");
+  wall_power_time_s_ = r.real("wall_power_time");
+  initial_energy_j_ = r.real("initial_mechanical_energy");
+  linear_contacts_active_ = r.flag("linear_contacts_active");
+  force_evaluations_ = r.count("force_evaluations");
+  forces_cleared_ = false;
+}
+
 std::vector<PairTerm<HertzJkr>*> System::cohesive_terms() const {
   std::vector<PairTerm<HertzJkr>*> terms;
   for (const auto& term : pair_terms_)

@@ -47,6 +47,8 @@ class Hybrid final : public Multirate {
   std::string kind() const override { return "hybrid"; }
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
   std::vector<std::pair<std::string, double>> report() const override;
+  void save_state(StateRecord& record) const override;
+  void load_state(const StateRecord& record) override;
 
   const HybridStats& hybrid_stats() const { return hybrid_stats_; }
   // Share of all particle-steps (stepped + ballistic) that the event-driven path took.

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "dem/scene/scene.hpp"
+#include "dem/state_record.hpp"
 #include "dem/system.hpp"
 
 namespace dem {
@@ -43,6 +44,15 @@ class Integrator {
     return {{"macro_steps", static_cast<double>(stats_.macro_steps)},
             {"particle_steps", static_cast<double>(stats_.particle_steps)}};
   }
+
+  // Checkpoints. save_state records what the integrator carries into the future (its kind,
+  // counters, carried step sizes and flags); it is called at a block boundary, after
+  // advance_to returned, where every integrator has applied its closing half kick.
+  // load_state restores it into an integrator that make_integrator built for the same scene
+  // (after the System's state was restored); throws std::runtime_error for a record of
+  // another kind or step. Every integrator extends both and calls its base class.
+  virtual void save_state(StateRecord& record) const;
+  virtual void load_state(const StateRecord& record);
 
  protected:
   IntegratorStats stats_;

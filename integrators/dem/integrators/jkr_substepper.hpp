@@ -51,6 +51,9 @@ class JkrSubstepper {
   void integrate(System& system, double t0_s, double interval_s);
 
   const JkrSubstepperStats& stats() const { return stats_; }
+  // Checkpoints: the carried sub-step and the statistics (entries prefixed "jkr_").
+  void save_state(StateRecord& record) const;
+  void load_state(const StateRecord& record);
   const JkrSubstepperSettings& settings() const { return settings_; }
 
  private:

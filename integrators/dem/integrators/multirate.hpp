@@ -39,6 +39,8 @@ class Multirate : public Integrator {
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
   double next_step_size() const override { return next_step_s_; }
   std::vector<std::pair<std::string, double>> report() const override;
+  void save_state(StateRecord& record) const override;
+  void load_state(const StateRecord& record) override;
 
   const MultirateSettings& settings() const { return settings_; }
   const JkrSubstepperStats& substep_stats() const { return substepper_.stats(); }

@@ -19,6 +19,8 @@ class VelocityVerlet final : public Integrator {
   double step(System& system) override;
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
   double next_step_size() const override { return step_s_; }
+  void save_state(StateRecord& record) const override;
+  void load_state(const StateRecord& record) override;
 
  private:
   double step_s_;

@@ -48,6 +48,7 @@ class NeighborSearch {
   static std::int64_t first_non_finite(const ParticleArrays& particles);
 
   std::uint64_t build_count() const { return build_count_; }
+  void restore_build_count(std::uint64_t count) { build_count_ = count; }  // checkpoints
   const PeriodicImages& images() const { return images_; }
   const NeighborSearchConfig& config() const { return config_; }
   std::size_t cell_count() const { return cell_start_.empty() ? 0 : cell_start_.size() - 1; }
