@@ -15,13 +15,20 @@
 #include "dem/io/run_writer.hpp"
 
 #include <hdf5.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <stdexcept>
 #include <string_view>
+#include <type_traits>
 #include <utility>
+#include <variant>
 
 namespace dem {
 namespace {
@@ -234,6 +241,245 @@ void validate_column_names(const std::vector<SeriesColumn>& columns) {
   }
 }
 
+// Space the writer keeps free beyond the raw bytes of a write: new chunks of the extendible
+// datasets (up to 8 kB per series column and 132 kB for /events), B-tree nodes, object
+// headers and HDF5's 2 kB allocation blocks. A write is refused unless the file system has
+// twice its raw bytes plus this reserve free.
+constexpr std::uint64_t kSpaceReserve = 512 * 1024;
+
+constexpr std::array<const char*, 6> kEventNames = {"t", "i", "j", "kind", "overlap", "normal_velocity"};
+
+// Rows per chunk of the checkpoint datasets (at most 8192 rows of N x 3 doubles: 192 kB).
+constexpr hsize_t kCheckpointChunkRows = 8192;
+
+static_assert(sizeof(Vec3) == 3 * sizeof(double) && std::is_standard_layout_v<Vec3>,
+              "Vec3 arrays are written as N x 3 doubles");
+
+// Dataset `name` in `group`, created chunked and extendible along its first dimension if it
+// does not exist, resized to rows x cols (cols = 1: a 1-D dataset), then written whole.
+void write_array(hid_t group, const std::string& name, hid_t file_type, hid_t mem_type, hsize_t rows, hsize_t cols,
+                 const void* data, const std::string& units, const std::string& description, const std::string& path,
+                 const std::string& where) {
+  const int rank = cols > 1 ? 2 : 1;
+  const std::array<hsize_t, 2> dims = {rows, cols};
+  const htri_t exists = H5Lexists(group, name.c_str(), H5P_DEFAULT);
+  if (exists < 0) fail(path, "H5Lexists(" + where + name + ")");
+  Hid ds;
+  if (exists > 0) {
+    ds = make(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + where + name + ")");
+    Hid space = make(H5Dget_space(ds.get()), H5Sclose, path, "H5Dget_space(" + where + name + ")");
+    if (H5Sget_simple_extent_ndims(space.get()) != rank)
+      throw std::runtime_error("RunWriter: " + path + ": " + where + name + " has another shape than the checkpoint's");
+    check(H5Dset_extent(ds.get(), dims.data()), path, "H5Dset_extent(" + where + name + ")");
+  } else {
+    const std::array<hsize_t, 2> maxdims = {H5S_UNLIMITED, cols};
+    const std::array<hsize_t, 2> chunk = {std::clamp<hsize_t>(rows, 1, kCheckpointChunkRows), cols};
+    Hid space = make(H5Screate_simple(rank, dims.data(), maxdims.data()), H5Sclose, path, "H5Screate_simple");
+    Hid dcpl = make(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, path, "H5Pcreate(dataset create)");
+    check(H5Pset_chunk(dcpl.get(), rank, chunk.data()), path, "H5Pset_chunk(" + where + name + ")");
+    ds = make(H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
+              path, "H5Dcreate2(" + where + name + ")");
+    write_units(ds.get(), units, description, path, where + name + "/");
+  }
+  if (rows > 0)
+    check(H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path, "H5Dwrite(" + where + name + ")");
+}
+
+// Raw bytes of a record's arrays (for the space check).
+std::uint64_t record_bytes(const StateRecord& r) {
+  std::uint64_t bytes = 0;
+  for (const auto& [name, entry] : r.entries()) {
+    std::visit(
+        [&](const auto& v) {
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (!std::is_arithmetic_v<T> && !std::is_same_v<T, std::string>)
+            bytes += v.size() * sizeof(typename T::value_type) + 4096;
+        },
+        entry.value);
+  }
+  return bytes;
+}
+
+// A StateRecord as one group: scalars as attributes, arrays as datasets.
+void write_record(hid_t group, const StateRecord& r, const std::string& path, const std::string& where) {
+  for (const auto& [name, entry] : r.entries()) {
+    const auto& value = entry.value;
+    if (const auto* d = std::get_if<double>(&value)) {
+      write_scalar_attribute(group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d, path, where + "@");
+    } else if (const auto* u = std::get_if<std::uint64_t>(&value)) {
+      write_scalar_attribute(group, name, H5T_STD_U64LE, H5T_NATIVE_UINT64, u, path, where + "@");
+    } else if (const auto* s = std::get_if<std::string>(&value)) {
+      write_string_attribute(group, name, *s, path, where + "@");
+    } else if (const auto* vd = std::get_if<std::vector<double>>(&value)) {
+      write_array(group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, vd->size(), 1, vd->data(), entry.units,
+                  entry.description, path, where);
+    } else if (const auto* vu = std::get_if<std::vector<std::uint64_t>>(&value)) {
+      write_array(group, name, H5T_STD_U64LE, H5T_NATIVE_UINT64, vu->size(), 1, vu->data(), entry.units,
+                  entry.description, path, where);
+    } else if (const auto* v32 = std::get_if<std::vector<std::uint32_t>>(&value)) {
+      write_array(group, name, H5T_STD_U32LE, H5T_NATIVE_UINT32, v32->size(), 1, v32->data(), entry.units,
+                  entry.description, path, where);
+    } else if (const auto* v8 = std::get_if<std::vector<std::uint8_t>>(&value)) {
+      write_array(group, name, H5T_STD_U8LE, H5T_NATIVE_UINT8, v8->size(), 1, v8->data(), entry.units,
+                  entry.description, path, where);
+    } else if (const auto* v3 = std::get_if<std::vector<Vec3>>(&value)) {
+      write_array(group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v3->size(), 3, v3->data(), entry.units,
+                  entry.description, path, where);
+    }
+  }
+}
+
+Hid open_or_create_group(hid_t parent, const std::string& name, const std::string& path, const std::string& where) {
+  const htri_t exists = H5Lexists(parent, name.c_str(), H5P_DEFAULT);
+  if (exists < 0) fail(path, "H5Lexists(" + where + name + ")");
+  if (exists > 0)
+    return make(H5Gopen2(parent, name.c_str(), H5P_DEFAULT), H5Gclose, path, "H5Gopen2(" + where + name + ")");
+  return make(H5Gcreate2(parent, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose, path,
+              "H5Gcreate2(" + where + name + ")");
+}
+
+std::string read_string_attribute(hid_t obj, const std::string& name, const std::string& path,
+                                  const std::string& where) {
+  Hid attr = make(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose, path, "H5Aopen(" + where + name + ")");
+  Hid file_type = make(H5Aget_type(attr.get()), H5Tclose, path, "H5Aget_type(" + where + name + ")");
+  if (H5Tget_class(file_type.get()) != H5T_STRING || H5Tis_variable_str(file_type.get()) <= 0)
+    throw std::runtime_error("RunWriter: " + path + ": " + where + name + " is not a variable-length string");
+  Hid type = utf8_string_type(path);
+  char* data = nullptr;
+  check(H5Aread(attr.get(), type.get(), &data), path, "H5Aread(" + where + name + ")");
+  std::string text = data != nullptr ? data : "";
+  H5free_memory(data);
+  return text;
+}
+
+template <class T>
+T read_scalar_attribute(hid_t obj, const std::string& name, hid_t mem_type, const std::string& path,
+                        const std::string& where) {
+  Hid attr = make(H5Aopen(obj, name.c_str(), H5P_DEFAULT), H5Aclose, path, "H5Aopen(" + where + name + ")");
+  T value{};
+  check(H5Aread(attr.get(), mem_type, &value), path, "H5Aread(" + where + name + ")");
+  return value;
+}
+
+bool has_link(hid_t group, const std::string& name, const std::string& path) {
+  const htri_t exists = H5Lexists(group, name.c_str(), H5P_DEFAULT);
+  if (exists < 0) fail(path, "H5Lexists(" + name + ")");
+  return exists > 0;
+}
+
+// Names of the links in a group, in name order.
+std::vector<std::string> link_names(hid_t group, const std::string& path, const std::string& where) {
+  H5G_info_t info{};
+  check(H5Gget_info(group, &info), path, "H5Gget_info(" + where + ")");
+  std::vector<std::string> names;
+  for (hsize_t k = 0; k < info.nlinks; ++k) {
+    const ssize_t length = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (length < 0) fail(path, "H5Lget_name_by_idx(" + where + ")");
+    std::string name(static_cast<std::size_t>(length) + 1, '\0');
+    if (H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT) < 0)
+      fail(path, "H5Lget_name_by_idx(" + where + ")");
+    name.resize(static_cast<std::size_t>(length));
+    names.push_back(std::move(name));
+  }
+  return names;
+}
+
+hsize_t dataset_length(hid_t ds, const std::string& path, const std::string& what) {
+  Hid space = make(H5Dget_space(ds), H5Sclose, path, "H5Dget_space(" + what + ")");
+  std::array<hsize_t, 2> dims{};
+  if (H5Sget_simple_extent_ndims(space.get()) < 1) return 0;
+  if (H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr) < 0) fail(path, "H5Sget_simple_extent_dims(" + what + ")");
+  return dims[0];
+}
+
+template <class T>
+std::vector<T> read_dataset(hid_t ds, hid_t mem_type, std::size_t elements, const std::string& path,
+                            const std::string& what) {
+  std::vector<T> data(elements);
+  if (elements > 0) check(H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()), path, "H5Dread(" + what + ")");
+  return data;
+}
+
+// The first `rows` rows of 1-D dataset `name` of `group`.
+template <class T>
+std::vector<T> read_prefix(hid_t group, const std::string& name, hid_t mem_type, hsize_t rows, const std::string& path,
+                           const std::string& where) {
+  Hid ds = make(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + where + name + ")");
+  if (dataset_length(ds.get(), path, where + name) < rows)
+    throw std::runtime_error("RunWriter: " + path + ": " + where + name + " is shorter than the checkpoint says");
+  std::vector<T> data(rows);
+  if (rows == 0) return data;
+  Hid file_space = make(H5Dget_space(ds.get()), H5Sclose, path, "H5Dget_space");
+  const hsize_t start = 0;
+  check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &start, nullptr, &rows, nullptr), path,
+        "H5Sselect_hyperslab(" + where + name + ")");
+  Hid mem_space = make(H5Screate_simple(1, &rows, nullptr), H5Sclose, path, "H5Screate_simple");
+  check(H5Dread(ds.get(), mem_type, mem_space.get(), file_space.get(), H5P_DEFAULT, data.data()), path,
+        "H5Dread(" + where + name + ")");
+  return data;
+}
+
+// A group written by write_record, read back without knowing its names.
+StateRecord read_record(hid_t group, const std::string& path, const std::string& where) {
+  StateRecord r;
+  H5O_info_t info{};
+  check(H5Oget_info2(group, &info, H5O_INFO_NUM_ATTRS), path, "H5Oget_info2(" + where + ")");
+  for (hsize_t k = 0; k < info.num_attrs; ++k) {
+    Hid attr = make(H5Aopen_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                    path, "H5Aopen_by_idx(" + where + ")");
+    const ssize_t length = H5Aget_name(attr.get(), 0, nullptr);
+    if (length < 0) fail(path, "H5Aget_name(" + where + ")");
+    std::string name(static_cast<std::size_t>(length) + 1, '\0');
+    if (H5Aget_name(attr.get(), name.size(), name.data()) < 0) fail(path, "H5Aget_name(" + where + ")");
+    name.resize(static_cast<std::size_t>(length));
+    Hid type = make(H5Aget_type(attr.get()), H5Tclose, path, "H5Aget_type(" + where + name + ")");
+    switch (H5Tget_class(type.get())) {
+      case H5T_FLOAT:
+        r.set(name, read_scalar_attribute<double>(group, name, H5T_NATIVE_DOUBLE, path, where + "@"));
+        break;
+      case H5T_INTEGER:
+        r.set(name, read_scalar_attribute<std::uint64_t>(group, name, H5T_NATIVE_UINT64, path, where + "@"));
+        break;
+      case H5T_STRING:
+        r.set(name, read_string_attribute(group, name, path, where + "@"));
+        break;
+      default:
+        throw std::runtime_error("RunWriter: " + path + ": " + where + "@" + name + " has an unexpected type");
+    }
+  }
+  for (const std::string& name : link_names(group, path, where)) {
+    const std::string what = where + name;
+    Hid ds = make(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + what + ")");
+    Hid space = make(H5Dget_space(ds.get()), H5Sclose, path, "H5Dget_space(" + what + ")");
+    Hid type = make(H5Dget_type(ds.get()), H5Tclose, path, "H5Dget_type(" + what + ")");
+    const int rank = H5Sget_simple_extent_ndims(space.get());
+    std::array<hsize_t, 2> dims{};
+    if (rank < 1 || rank > 2 || H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr) < 0 ||
+        (rank == 2 && dims[1] != 3))
+      throw std::runtime_error("RunWriter: " + path + ": " + what + " has an unexpected shape");
+    const auto rows = static_cast<std::size_t>(dims[0]);
+    const H5T_class_t type_class = H5Tget_class(type.get());
+    const std::size_t size = H5Tget_size(type.get());
+    if (type_class == H5T_FLOAT && rank == 2) {
+      std::vector<Vec3> v(rows);
+      if (rows > 0)
+        check(H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()), path, "H5Dread(" + what + ")");
+      r.set(name, std::move(v));
+    } else if (rank == 1 && type_class == H5T_FLOAT) {
+      r.set(name, read_dataset<double>(ds.get(), H5T_NATIVE_DOUBLE, rows, path, what));
+    } else if (rank == 1 && type_class == H5T_INTEGER && size == 8) {
+      r.set(name, read_dataset<std::uint64_t>(ds.get(), H5T_NATIVE_UINT64, rows, path, what));
+    } else if (rank == 1 && type_class == H5T_INTEGER && size == 4) {
+      r.set(name, read_dataset<std::uint32_t>(ds.get(), H5T_NATIVE_UINT32, rows, path, what));
+    } else if (rank == 1 && type_class == H5T_INTEGER && size == 1) {
+      r.set(name, read_dataset<std::uint8_t>(ds.get(), H5T_NATIVE_UINT8, rows, path, what));
+    } else {
+      throw std::runtime_error("RunWriter: " + path + ": " + what + " has an unexpected type");
+    }
+  }
+  return r;
+}
+
 }  // namespace
 
 struct RunWriter::Impl {
@@ -257,6 +503,39 @@ struct RunWriter::Impl {
   std::size_t written_events = 0;
   std::size_t snapshot_count = 0;
   bool finished = false;
+  Hid checkpoint_group;  // created by the first checkpoint
+  int latest_slot = -1;  // slot of /checkpoint holding the latest complete checkpoint
+
+  // Throws OutOfSpaceError unless a write of `bytes` raw bytes (plus HDF5's overhead) fits
+  // on the file system and under RLIMIT_FSIZE. Called before anything that can grow the file.
+  void require_space(std::uint64_t bytes, const char* what) const {
+    const std::uint64_t need = 2 * bytes + kSpaceReserve;
+    std::filesystem::path dir = std::filesystem::path(path).parent_path();
+    if (dir.empty()) dir = ".";
+    struct statvfs fs {};
+    if (statvfs(dir.c_str(), &fs) == 0) {
+      const std::uint64_t available = static_cast<std::uint64_t>(fs.f_bavail) * fs.f_frsize;
+      if (available < need) {
+        throw OutOfSpaceError("RunWriter: " + path + ": no space left for " + what + ": " +
+                              std::to_string(available / 1024) + " kB free on the file system, " +
+                              std::to_string(need / 1024) + " kB needed");
+      }
+    }
+    struct rlimit limit {};
+    if (getrlimit(RLIMIT_FSIZE, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY) {
+      struct stat st {};
+      const std::uint64_t size = ::stat(path.c_str(), &st) == 0 ? static_cast<std::uint64_t>(st.st_size) : 0;
+      if (size + need > limit.rlim_cur) {
+        throw OutOfSpaceError("RunWriter: " + path + ": no space left for " + what + ": the file size limit " +
+                              "(RLIMIT_FSIZE, ulimit -f) is " + std::to_string(limit.rlim_cur / 1024) +
+                              " kB, the file has " + std::to_string(size / 1024) + " kB and " +
+                              std::to_string(need / 1024) + " kB more are needed");
+      }
+    }
+  }
+  std::uint64_t pending_bytes() const {
+    return pending_samples.size() * sizeof(double) + pending_events.size() * 33;
+  }
 
   void require_open(const char* operation) const {
     silence_hdf5_errors();
@@ -317,6 +596,7 @@ struct RunWriter::Impl {
   void flush_file() { check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), path, "H5Fflush"); }
 
   void flush() {
+    if (pending_bytes() > 0) require_space(pending_bytes(), "the next samples");
     write_pending();
     flush_file();
   }
@@ -327,6 +607,7 @@ struct RunWriter::Impl {
     for (Hid& ds : series) ok = ds.reset() >= 0 && ok;
     for (Hid& ds : events) ok = ds.reset() >= 0 && ok;
     ok = snapshots_group.reset() >= 0 && ok;
+    ok = checkpoint_group.reset() >= 0 && ok;
     ok = events_group.reset() >= 0 && ok;
     ok = series_group.reset() >= 0 && ok;
     ok = root.reset() >= 0 && ok;
@@ -345,6 +626,7 @@ RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
   w.columns = std::move(columns);
 
   silence_hdf5_errors();
+  w.require_space(meta.scene_toml.size() + 65536, "a new file");
 
   // Object header version 2 (low bound 1.8) would also move any attribute over 64 kB to
   // dense storage. The high bound 1.8 keeps the file readable by HDF5 1.8 and avoids the
@@ -412,6 +694,67 @@ RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
   w.flush_file();
 }
 
+RunWriter::RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at)
+    : impl_(std::make_unique<Impl>()) {
+  validate_column_names(columns);
+  Impl& w = *impl_;
+  w.path = path;
+  w.columns = std::move(columns);
+  silence_hdf5_errors();
+  w.require_space(at.scene_toml ? at.scene_toml->size() : 0, "resuming the run");
+
+  Hid fapl = make(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, path, "H5Pcreate(file access)");
+  check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_V18), path, "H5Pset_libver_bounds");
+  w.file = make(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()), H5Fclose, path, "H5Fopen (open for resuming)");
+  w.root = make(H5Gopen2(w.file.get(), "/", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/)");
+  w.n_particles = read_scalar_attribute<std::uint64_t>(w.root.get(), "n_particles", H5T_NATIVE_UINT64, path, "/@");
+
+  // Everything after the checkpoint goes: a killed run may have written samples, events and
+  // snapshots after it.
+  w.series_group = make(H5Gopen2(w.file.get(), "series", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/series)");
+  for (const SeriesColumn& c : w.columns) {
+    const std::string what = "/series/" + c.name;
+    Hid ds = make(H5Dopen2(w.series_group.get(), c.name.c_str(), H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + what + ")");
+    if (dataset_length(ds.get(), path, what) < at.samples)
+      throw std::runtime_error("RunWriter: " + path + ": " + what + " is shorter than the checkpoint says");
+    const hsize_t n = at.samples;
+    check(H5Dset_extent(ds.get(), &n), path, "H5Dset_extent(" + what + ")");
+    w.series.push_back(std::move(ds));
+  }
+  w.events_group = make(H5Gopen2(w.file.get(), "events", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/events)");
+  for (std::size_t k = 0; k < kEventNames.size(); ++k) {
+    const std::string what = std::string("/events/") + kEventNames[k];
+    w.events[k] = make(H5Dopen2(w.events_group.get(), kEventNames[k], H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + what + ")");
+    if (dataset_length(w.events[k].get(), path, what) < at.events)
+      throw std::runtime_error("RunWriter: " + path + ": " + what + " is shorter than the checkpoint says");
+    const hsize_t n = at.events;
+    check(H5Dset_extent(w.events[k].get(), &n), path, "H5Dset_extent(" + what + ")");
+  }
+  if (has_link(w.root.get(), "snapshots", path)) {
+    w.snapshots_group = make(H5Gopen2(w.file.get(), "snapshots", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/snapshots)");
+    for (const std::string& name : link_names(w.snapshots_group.get(), path, "/snapshots/")) {
+      std::size_t index = 0;
+      const bool numbered = !name.empty() && name.find_first_not_of("0123456789") == std::string::npos;
+      if (numbered) index = std::stoul(name);
+      if (!numbered || index >= at.snapshots)
+        check(H5Ldelete(w.snapshots_group.get(), name.c_str(), H5P_DEFAULT), path, "H5Ldelete(/snapshots/" + name + ")");
+    }
+  }
+  w.snapshot_count = at.snapshots;
+  if (has_link(w.root.get(), "checkpoint", path)) {
+    w.checkpoint_group = make(H5Gopen2(w.file.get(), "checkpoint", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/checkpoint)");
+    if (H5Aexists(w.checkpoint_group.get(), "latest") > 0)
+      w.latest_slot = read_scalar_attribute<int>(w.checkpoint_group.get(), "latest", H5T_NATIVE_INT, path, "/checkpoint/@");
+  }
+  w.written_samples = at.samples;
+  w.written_events = at.events;
+
+  const int complete = 0;
+  write_scalar_attribute(w.root.get(), "complete", H5T_STD_I32LE, H5T_NATIVE_INT, &complete, path, "/@");
+  if (at.scene_toml) write_string_attribute(w.root.get(), "scene", *at.scene_toml, path, "/@");
+  w.flush_file();
+}
+
 RunWriter::~RunWriter() {
   if (!impl_ || impl_->finished) return;
   silence_hdf5_errors();
@@ -456,6 +799,7 @@ void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m,
         " entries each, got position " + std::to_string(n) + ", velocity " +
         std::to_string(velocity_m_per_s.size()) + ", type " + std::to_string(type.size()));
   }
+  w.require_space(w.pending_bytes() + n * (6 * sizeof(double) + sizeof(std::int32_t)) + 65536, "a snapshot");
   // Everything appended before the snapshot goes to the file first, so that the file
   // reflects the calls in order.
   w.write_pending();
@@ -507,9 +851,43 @@ void RunWriter::set_attribute(const std::string& name, double value) {
     }
   }
   if (name.empty()) throw std::invalid_argument("RunWriter: set_attribute: empty name");
+  w.require_space(w.pending_bytes() + 4096, "an attribute");
   write_scalar_attribute(w.root.get(), name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &value, w.path,
                          "/@");
   w.flush();
+}
+
+void RunWriter::write_checkpoint(const Checkpoint& checkpoint) {
+  Impl& w = *impl_;
+  w.require_open("write_checkpoint");
+  w.require_space(w.pending_bytes() + record_bytes(checkpoint.run) + record_bytes(checkpoint.system) +
+                      record_bytes(checkpoint.integrator),
+                  "a checkpoint");
+  w.write_pending();
+  if (!w.checkpoint_group.valid()) {
+    w.checkpoint_group = open_or_create_group(w.file.get(), "checkpoint", w.path, "/");
+    write_string_attribute(w.checkpoint_group.get(), "description",
+                           "the state to resume the run from (dem run --resume); slot 'latest' is the last "
+                           "complete checkpoint",
+                           w.path, "/checkpoint/@");
+  }
+  const int slot = w.latest_slot == 0 ? 1 : 0;
+  const std::string slot_name = std::to_string(slot);
+  const std::string where = "/checkpoint/" + slot_name + "/";
+  {
+    Hid group = open_or_create_group(w.checkpoint_group.get(), slot_name, w.path, "/checkpoint/");
+    const std::pair<const char*, const StateRecord*> parts[] = {
+        {"run", &checkpoint.run}, {"system", &checkpoint.system}, {"integrator", &checkpoint.integrator}};
+    for (const auto& [name, record] : parts) {
+      Hid part = open_or_create_group(group.get(), name, w.path, where);
+      write_record(part.get(), *record, w.path, where + name + "/");
+    }
+  }
+  w.flush_file();  // the slot is complete on disk before it becomes the latest
+  write_scalar_attribute(w.checkpoint_group.get(), "latest", H5T_STD_I32LE, H5T_NATIVE_INT, &slot, w.path,
+                         "/checkpoint/@");
+  w.flush_file();
+  w.latest_slot = slot;
 }
 
 void RunWriter::flush() {
@@ -520,6 +898,7 @@ void RunWriter::flush() {
 void RunWriter::finish() {
   Impl& w = *impl_;
   w.require_open("finish");
+  w.require_space(w.pending_bytes(), "closing the file");
   w.write_pending();
   {
     Hid attr = make(H5Aopen(w.root.get(), "complete", H5P_DEFAULT), H5Aclose, w.path,
@@ -530,6 +909,69 @@ void RunWriter::finish() {
   w.flush_file();
   w.finished = true;
   if (!w.close_all()) fail(w.path, "closing the file");
+}
+
+RunFile read_run_file(const std::string& path) {
+  silence_hdf5_errors();
+  const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
+  if (is_hdf5 <= 0) {
+    H5Eclear2(H5E_DEFAULT);
+    throw std::runtime_error(path + ": " + (std::filesystem::exists(path) ? "not an HDF5 file" : "no such file"));
+  }
+  Hid file = make(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, path, "H5Fopen (read)");
+  Hid root = make(H5Gopen2(file.get(), "/", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/)");
+  RunFile f;
+  f.scene_toml = read_string_attribute(root.get(), "scene", path, "/@");
+  f.complete = read_scalar_attribute<int>(root.get(), "complete", H5T_NATIVE_INT, path, "/@");
+  Hid series = make(H5Gopen2(file.get(), "series", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/series)");
+  {
+    Hid t = make(H5Dopen2(series.get(), "t", H5P_DEFAULT), H5Dclose, path, "H5Dopen2(/series/t)");
+    f.series_length = dataset_length(t.get(), path, "/series/t");
+  }
+  hsize_t events = 0;
+  Hid events_group = make(H5Gopen2(file.get(), "events", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/events)");
+  Hid group;
+  if (has_link(root.get(), "checkpoint", path))
+    group = make(H5Gopen2(file.get(), "checkpoint", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/checkpoint)");
+  if (group.valid() && H5Aexists(group.get(), "latest") > 0) {
+    const int slot = read_scalar_attribute<int>(group.get(), "latest", H5T_NATIVE_INT, path, "/checkpoint/@");
+    const std::string where = "/checkpoint/" + std::to_string(slot) + "/";
+    Hid slot_group = make(H5Gopen2(group.get(), std::to_string(slot).c_str(), H5P_DEFAULT), H5Gclose, path,
+                          "H5Gopen2(" + where + ")");
+    Checkpoint c;
+    const std::pair<const char*, StateRecord*> parts[] = {
+        {"run", &c.run}, {"system", &c.system}, {"integrator", &c.integrator}};
+    for (const auto& [name, record] : parts) {
+      Hid part = make(H5Gopen2(slot_group.get(), name, H5P_DEFAULT), H5Gclose, path, "H5Gopen2(" + where + name + ")");
+      *record = read_record(part.get(), path, where + name + "/");
+    }
+    try {
+      if (c.run.count("samples") > f.series_length)
+        throw std::runtime_error("/series holds fewer samples than the checkpoint");
+      events = c.system.has("event_count") ? c.system.count("event_count") : 0;
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(path + ": " + e.what());
+    }
+    f.checkpoint = std::move(c);
+  }  // without a checkpoint the run starts again from t = 0: no events are kept
+  const auto t = read_prefix<double>(events_group.get(), "t", H5T_NATIVE_DOUBLE, events, path, "/events/");
+  const auto i = read_prefix<std::uint32_t>(events_group.get(), "i", H5T_NATIVE_UINT32, events, path, "/events/");
+  const auto j = read_prefix<std::uint32_t>(events_group.get(), "j", H5T_NATIVE_UINT32, events, path, "/events/");
+  const auto kind = read_prefix<std::uint8_t>(events_group.get(), "kind", H5T_NATIVE_UINT8, events, path, "/events/");
+  const auto overlap = read_prefix<double>(events_group.get(), "overlap", H5T_NATIVE_DOUBLE, events, path, "/events/");
+  const auto nv =
+      read_prefix<double>(events_group.get(), "normal_velocity", H5T_NATIVE_DOUBLE, events, path, "/events/");
+  f.events.resize(events);
+  for (std::size_t k = 0; k < events; ++k) {
+    graph::BondEvent& e = f.events[k];
+    e.time_s = t[k];
+    e.i = i[k];
+    e.j = j[k];
+    e.kind = static_cast<graph::BondEventKind>(kind[k]);
+    e.overlap_m = overlap[k];
+    e.normal_velocity_m_per_s = nv[k];
+  }
+  return f;
 }
 
 std::size_t RunWriter::sample_count() const {

@@ -3,13 +3,26 @@
 // incrementally: /series and /events are chunked, extendible datasets that grow with each
 // append, and flush() makes everything appended so far durable, so a run killed midway
 // leaves a readable file up to its last flush.
+//
+// Checkpoints live in /checkpoint (two slots written alternately, so that the latest
+// complete one survives a failed write); a file is reopened for a resumed run with the
+// resume constructor, which cuts /series, /events and /snapshots back to the checkpoint.
+//
+// Space: before anything that makes the file grow, the writer checks that the file system
+// has room for it and that RLIMIT_FSIZE allows it (with a reserve for HDF5's metadata), and
+// otherwise throws OutOfSpaceError without touching the file, which then stays exactly as
+// of its last flush. HDF5 1.10 cannot be trusted to leave a consistent file when a write
+// fails midway (measured: an unreadable file after ENOSPC inside H5Fflush).
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "dem/graph/bond_event.hpp"
+#include "dem/state_record.hpp"
 #include "dem/vec3.hpp"
 
 namespace dem {
@@ -34,11 +47,42 @@ struct SeriesColumn {
   std::string description;  // attribute "description"
 };
 
+// The write would not fit: the file system is (nearly) full or RLIMIT_FSIZE would be
+// exceeded. Nothing was written; the file is as of its last flush.
+class OutOfSpaceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Where a resumed run continues: the file is cut back to these lengths.
+struct ResumePoint {
+  std::size_t samples = 0;    // /series length at the checkpoint
+  std::size_t events = 0;     // /events length at the checkpoint
+  std::size_t snapshots = 0;  // snapshot groups written before the checkpoint
+  std::optional<std::string> scene_toml;  // replaces the scene attribute (an extended run)
+};
+
+// What --resume needs from a file.
+struct RunFile {
+  std::string scene_toml;
+  int complete = 0;
+  std::size_t series_length = 0;          // of /series/t
+  std::optional<Checkpoint> checkpoint;   // the latest complete one, if any
+  std::vector<graph::BondEvent> events;   // /events, cut to the checkpoint's event count
+};
+
+// Reads a run file for resuming. Throws std::runtime_error naming the path and the problem
+// (not an HDF5 file, not a dem file, damaged, inconsistent with its checkpoint).
+RunFile read_run_file(const std::string& path);
+
 class RunWriter {
  public:
   // Creates (truncates) the file and writes the root attributes. Throws std::runtime_error
   // with the path and the HDF5 reason on failure.
   RunWriter(const std::string& path, const RunMetadata& meta, std::vector<SeriesColumn> columns);
+  // Reopens an existing run file for a resumed run: cuts /series, /events and /snapshots
+  // back to `at`, sets complete = 0 and appends from there. The columns must be the file's.
+  RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at);
   ~RunWriter();
   RunWriter(const RunWriter&) = delete;
   RunWriter& operator=(const RunWriter&) = delete;
@@ -56,6 +100,9 @@ class RunWriter {
   // Extra root attribute (double); replaces one of the same name. The layout's own root
   // attributes (scene, version, n_particles, ..., complete) are refused. Flushes.
   void set_attribute(const std::string& name, double value);
+  // Writes any buffered samples and events, then the checkpoint into the slot that does not
+  // hold the latest one, flushes, and only then marks it the latest (and flushes again).
+  void write_checkpoint(const Checkpoint& checkpoint);
   void flush();
   // Writes root attribute complete = 1 and closes. A file without complete = 1 is incomplete.
   // Every other call except the counts throws std::logic_error after finish().
