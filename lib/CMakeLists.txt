@@ -6,6 +6,7 @@ add_library(dem_lib
   src/scene.cpp
   src/scene_loader.cpp
   src/run_writer.cpp
+  src/writer_process.cpp
 )
 add_library(dem::lib ALIAS dem_lib)
 target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
