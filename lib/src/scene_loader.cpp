@@ -320,7 +320,7 @@ const Schema& scene_schema() {
                             {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
       {"run", table({{"periods", leaf()}, {"time", leaf()}})},
-      {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}})},
+      {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}, {"checkpoint_interval", leaf()}})},
   });
   return schema;
 }
@@ -1141,6 +1141,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (auto snap = opt_number(output, "snapshot_interval", "s")) {
       s.snapshot_interval_s = positive(output, "snapshot_interval", *snap, "interval in s");
     }
+    s.checkpoint_interval_s =
+        positive(output, "checkpoint_interval",
+                 number_or(output, "checkpoint_interval", "s", 100.0 * s.series_interval_s), "interval in s");
   }
   return out;
 }

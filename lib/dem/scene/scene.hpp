@@ -112,6 +112,7 @@ struct Scene {
   // [output]
   double series_interval_s = 0.0;
   std::optional<double> snapshot_interval_s;
+  double checkpoint_interval_s = 0.0;  // default: 100 series intervals
 
   // Derived helpers.
   bool has_cohesion() const { return jkr.has_value(); }
