@@ -1,6 +1,7 @@
 #pragma once
 // The subcommands of the `dem` program. Each returns the process exit status:
-// 0 success, 1 runtime failure, 2 bad input.
+// 0 success, 1 runtime failure, 2 bad input; `dem run` stopped by SIGINT or SIGTERM (with
+// a checkpoint) returns 128 + the signal number: 130, 143.
 #include <string>
 #include <vector>
 
@@ -10,6 +11,7 @@ struct RunRequest {
   std::string scene_path;
   std::vector<std::string> overrides;  // --set key=value
   std::string output_path;             // empty: <scene name>.h5 in the current directory
+  std::string resume_path;             // --resume FILE.h5: continue that run (scene_path empty)
   bool progress = true;                // a progress line when stderr is a terminal
 };
 int run_command(const RunRequest& request);

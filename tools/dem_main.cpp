@@ -11,7 +11,11 @@ int main(int argc, char** argv) {
   dem::RunRequest run;
   bool quiet = false;
   CLI::App* run_cmd = app.add_subcommand("run", "Run a scene and write an HDF5 file (layout: docs/output.md)");
-  run_cmd->add_option("scene", run.scene_path, "Scene file (TOML; keys: docs/scene.md)")->required();
+  run_cmd->add_option("scene", run.scene_path, "Scene file (TOML; keys: docs/scene.md)");
+  run_cmd->add_option("--resume", run.resume_path,
+                      "Continue the run in FILE.h5 from its latest checkpoint (no scene file; --set only "
+                      "run.periods or run.time, to extend it)")
+      ->type_name("FILE.h5");
   run_cmd->add_option("--set", run.overrides, "Override a scene key: --set dotted.key=value (repeatable)")
       ->type_name("KEY=VALUE");
   run_cmd->add_option("--out", run.output_path, "Output file (default: <scene name>.h5 in the current directory)");
@@ -44,6 +48,10 @@ int main(int argc, char** argv) {
     return status == 0 ? 0 : 2;
   }
   if (*run_cmd) {
+    if (run.scene_path.empty() == run.resume_path.empty()) {
+      std::fprintf(stderr, "dem run: give a scene file or --resume FILE.h5 (not both)\n");
+      return 2;
+    }
     run.progress = !quiet;
     return dem::run_command(run);
   }

@@ -1,15 +1,20 @@
 // `dem run SCENE.toml [--set key=value]... [--out FILE.h5]`: the main job.
+// `dem run --resume FILE.h5 [--set run.periods=P | --set run.time=T]`: continue a run from
+// its latest checkpoint, in place (docs/output.md, "/checkpoint"; docs/reliability.md).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fmt/format.h>
 #include <memory>
+#include <optional>
 
 #include "commands.hpp"
 #include "dem/integrators/integrator.hpp"
 #include "dem/io/run_writer.hpp"
+#include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/observables.hpp"
 #include "dem/scene/scene_loader.hpp"
@@ -44,7 +49,7 @@ RunMetadata metadata_of(const Scene& scene, const System& system, const Integrat
 }
 
 // Particle data in id order (the engine may hold them in another order).
-void write_snapshot(RunWriter& writer, const System& system) {
+void write_snapshot(WriterProcess& writer, const System& system) {
   const ParticleArrays& p = system.particles();
   std::vector<Vec3> x(p.size()), v(p.size());
   std::vector<std::int32_t> type(p.size());
@@ -56,107 +61,304 @@ void write_snapshot(RunWriter& writer, const System& system) {
   writer.write_snapshot(system.time(), x, v, type);
 }
 
+// SIGINT / SIGTERM: the first one asks the run loop to stop at its next sample with a
+// checkpoint; a second one stops the process at once (default action). Only the flag is set
+// here: no HDF5, no stdio.
+volatile std::sig_atomic_t g_stop_signal = 0;
+
+extern "C" void on_stop_signal(int sig) {
+  if (g_stop_signal != 0) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  g_stop_signal = sig;
+}
+
+// Installs the handlers for the life of the run; restores the previous ones.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal = 0;
+    struct sigaction action {};
+    action.sa_handler = on_stop_signal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESTART;
+    sigaction(SIGINT, &action, &old_int_);
+    sigaction(SIGTERM, &action, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  int pending() const { return g_stop_signal; }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+const char* signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "signal"; }
+
+// The next checkpoint index after a checkpoint at t: checkpoints fall at the first sample at
+// or after each multiple of the interval (a function of t alone, so a resumed run keeps the
+// schedule of the uninterrupted one).
+std::uint64_t next_checkpoint_index(double t, double interval) {
+  return static_cast<std::uint64_t>(std::floor(t / interval * (1.0 + 1e-12))) + 1;
+}
+
 }  // namespace
 
 int run_command(const RunRequest& request) {
-  // Everything that can be wrong with the input is found before the output file exists.
+  const bool resuming = !request.resume_path.empty();
+  // Everything that can be wrong with the input is found before the output file is touched.
   Scene scene;
   std::unique_ptr<System> system;
   std::unique_ptr<Integrator> integrator;
+  RunFile file;
+  std::string output_path;
+  std::optional<ResumePoint> resume_point;
+  const std::string display = resuming ? request.resume_path : request.scene_path;
   try {
-    scene = load_scene_file(request.scene_path, request.overrides);
-    system = std::make_unique<System>(scene);
-    integrator = make_integrator(scene, *system);
+    if (resuming) {
+      output_path = request.resume_path;
+      if (!request.scene_path.empty() || !request.output_path.empty()) {
+        std::fprintf(stderr, "dem: --resume continues FILE.h5 in place: give no scene file and no --out\n");
+        return 2;
+      }
+      for (const std::string& o : request.overrides) {
+        const std::string key = o.substr(0, o.find('='));
+        if (key != "run.periods" && key != "run.time") {
+          std::fprintf(stderr,
+                       "dem: --resume %s: --set %s refused: a resumed run keeps its scene; only run.periods or "
+                       "run.time may be set (to extend the run)\n",
+                       output_path.c_str(), key.c_str());
+          return 2;
+        }
+      }
+      try {
+        file = read_run_file(output_path);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "dem: cannot resume %s: %s\n", output_path.c_str(), e.what());
+        return 2;
+      }
+      scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);
+      system = std::make_unique<System>(scene);
+      integrator = make_integrator(scene, *system);
+      ResumePoint at;
+      if (file.checkpoint) {
+        try {
+          system->load_state(file.checkpoint->system, file.events);
+          integrator->load_state(file.checkpoint->integrator);
+          at.samples = file.checkpoint->run.count("samples");
+          at.events = file.checkpoint->run.count("events");
+          at.snapshots = file.checkpoint->run.count("snapshots");
+          const std::string& version = file.checkpoint->run.get<std::string>("dem_version");
+          if (version != DEM_VERSION) {
+            std::fprintf(stderr,
+                         "dem: warning: %s was checkpointed by dem %s, this is dem %s: the run continues, but not "
+                         "necessarily bit for bit as it would have\n",
+                         output_path.c_str(), version.c_str(), DEM_VERSION);
+          }
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "dem: cannot resume %s: %s\n", output_path.c_str(), e.what());
+          return 2;
+        }
+        const double t = system->time();
+        if (t > scene.end_time_s * (1.0 + 1e-12)) {
+          std::fprintf(stderr, "dem: cannot resume %s: its checkpoint is at t = %.9g s, after the end time %.9g s\n",
+                       output_path.c_str(), t, scene.end_time_s);
+          return 2;
+        }
+        if (file.complete == 1 && request.overrides.empty()) {
+          std::printf("dem run: %s is complete (t = %.9g s); nothing to do (extend it with --set run.periods=... or "
+                      "--set run.time=...)\n",
+                      output_path.c_str(), t);
+          return 0;
+        }
+      }
+      if (!request.overrides.empty()) at.scene_toml = scene.resolved_toml;
+      resume_point = at;
+    } else {
+      scene = load_scene_file(request.scene_path, request.overrides);
+      system = std::make_unique<System>(scene);
+      integrator = make_integrator(scene, *system);
+      output_path = request.output_path.empty() ? default_output_path(request.scene_path) : request.output_path;
+    }
   } catch (const SceneError& e) {
     std::fprintf(stderr, "dem: %s\n", e.what());
     return 2;
   } catch (const NumericalError& e) {
-    std::fprintf(stderr, "dem: %s: the initial state is not usable: %s\n", request.scene_path.c_str(), e.what());
+    std::fprintf(stderr, "dem: %s: the initial state is not usable: %s\n", display.c_str(), e.what());
     return 2;
   }
 
-  const std::string output_path = request.output_path.empty() ? default_output_path(request.scene_path) : request.output_path;
-  std::unique_ptr<RunWriter> writer;
+  std::unique_ptr<WriterProcess> writer;
   try {
-    writer = std::make_unique<RunWriter>(output_path, metadata_of(scene, *system, *integrator), sample_columns());
+    if (resume_point)
+      writer = std::make_unique<WriterProcess>(output_path, sample_columns(), *resume_point);
+    else
+      writer = std::make_unique<WriterProcess>(output_path, metadata_of(scene, *system, *integrator), sample_columns());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
     return 1;
   }
+  StopSignals stop;
 
   const auto wall_start = std::chrono::steady_clock::now();
   const graph::BondNetwork* bonds = system->bonds();
-  std::size_t events_written = 0;
   const std::size_t bonds_at_start = bonds ? bonds->bond_count() : 0;
   const double end_time = scene.end_time_s;
   const double sample_interval = scene.series_interval_s;
+  const double checkpoint_interval = scene.checkpoint_interval_s;
   const double period = scene.vibration ? 1.0 / scene.vibration->frequency_hz : 0.0;
-  std::uint64_t samples_taken = 0, snapshots_taken = 0;
+  std::uint64_t samples_taken = 0, snapshots_taken = 0, next_checkpoint = 0;
+  std::size_t events_written = 0;
   double last_sample_time = -1.0;
+  const bool from_checkpoint = resuming && file.checkpoint.has_value();
+  if (from_checkpoint) {
+    const StateRecord& run = file.checkpoint->run;
+    samples_taken = run.count("samples");
+    snapshots_taken = run.count("snapshots");
+    events_written = run.count("events");
+    last_sample_time = run.real("last_sample_time");
+    next_checkpoint = next_checkpoint_index(system->time(), checkpoint_interval);
+  }
+  file = RunFile{};  // the event log now lives in the bond network
+  const double start_time = system->time();
+  const std::uint64_t particle_steps_at_start = integrator->stats().particle_steps;
+  double last_checkpoint_time = from_checkpoint ? system->time() : -1.0;
   ProgressLine progress(request.progress);
 
-  // One sample: /series row, new events, snapshot when due, then flush (so an interrupted
-  // run's file holds everything up to here).
+  // One sample: /series row, new events, snapshot when due (the writer flushes after it, so
+  // an interrupted run's file holds everything up to here).
   auto take_sample = [&] {
     system->check_speeds();
-    writer->append_sample(sample_values(measure(*system)));
     if (bonds) {
       writer->append_events(bonds->events().subspan(events_written));
       events_written = bonds->event_count();
     }
+    writer->append_sample(sample_values(measure(*system)));
     if (scene.snapshot_interval_s &&
         system->time() >= static_cast<double>(snapshots_taken) * *scene.snapshot_interval_s - 1e-9 * sample_interval) {
       write_snapshot(*writer, *system);
       ++snapshots_taken;
     }
-    writer->flush();
     last_sample_time = system->time();
     ++samples_taken;
   };
+  // A checkpoint, only ever right after a sample: there every integrator has closed its
+  // block, and an uninterrupted run has a block boundary at the same place.
+  auto take_checkpoint = [&] {
+    Checkpoint c;
+    c.run.set("samples", samples_taken, "1", "/series length at the checkpoint");
+    c.run.set("events", std::uint64_t{events_written}, "1", "/events length at the checkpoint");
+    c.run.set("snapshots", snapshots_taken, "1", "snapshots written before the checkpoint");
+    c.run.set("last_sample_time", last_sample_time, "s");
+    c.run.set("time", system->time(), "s");
+    c.run.set("dem_version", std::string(DEM_VERSION));
+    system->save_state(c.system);
+    integrator->save_state(c.integrator);
+    writer->write_checkpoint(c);
+    next_checkpoint = next_checkpoint_index(system->time(), checkpoint_interval);
+    last_checkpoint_time = system->time();
+  };
+  auto checkpoint_due = [&] {
+    return system->time() >= static_cast<double>(next_checkpoint) * checkpoint_interval * (1.0 - 1e-12);
+  };
 
   int status = 0;
+  int stopped_by = 0;
+  bool stop_announced = false;
   try {
-    take_sample();
+    if (!from_checkpoint) {
+      take_sample();
+      take_checkpoint();
+    }
     // Advance in chunks of about 2e6 particle-steps (tens of ms) so the progress line moves.
     const std::uint64_t chunk = std::max<std::uint64_t>(1, 2'000'000 / system->particles().size());
-    while (integrator->advance_to(*system, std::min(static_cast<double>(samples_taken) * sample_interval, end_time),
-                                  chunk) > 0) {
-      if (system->time() >= static_cast<double>(samples_taken) * sample_interval * (1.0 - 1e-12)) take_sample();
+    for (;;) {
+      if (stop.pending() != 0 && last_sample_time == system->time()) break;  // at a sample: stop here
+      if (integrator->advance_to(*system, std::min(static_cast<double>(samples_taken) * sample_interval, end_time),
+                                 chunk) == 0)
+        break;
+      if (system->time() >= static_cast<double>(samples_taken) * sample_interval * (1.0 - 1e-12)) {
+        take_sample();
+        if (checkpoint_due() || stop.pending() != 0) take_checkpoint();
+      }
+      if (stop.pending() != 0 && !stop_announced) {
+        progress.finish();
+        std::fprintf(stderr, "dem: %s: stopping at the next sample with a checkpoint (send it again to stop at once)\n",
+                     signal_name(stop.pending()));
+        stop_announced = true;
+      }
       progress.update([&] {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
-        const double done = system->time() / end_time;
+        const double done = (system->time() - start_time) / std::max(end_time - start_time, 1e-300);
         return fmt::format("t = {:.4g} s ({:.1f}%){}  bonds {}  events {}  {:.3g} particle-steps/s  ETA {:.0f} s",
-                           system->time(), 100.0 * done,
+                           system->time(), 100.0 * system->time() / end_time,
                            period > 0 ? fmt::format("  t* = {:.4f}", system->time() / period) : std::string(),
                            bonds ? bonds->bond_count() : 0, bonds ? bonds->event_count() : 0,
-                           static_cast<double>(integrator->stats().particle_steps) / std::max(elapsed, 1e-9),
+                           static_cast<double>(integrator->stats().particle_steps - particle_steps_at_start) /
+                               std::max(elapsed, 1e-9),
                            elapsed * (1.0 - done) / std::max(done, 1e-9));
       });
     }
-    if (system->time() != last_sample_time) take_sample();
     progress.finish();
-    for (const auto& [name, value] : integrator->report()) writer->set_attribute("integrator_" + name, value);
-    writer->finish();
+    if (stop.pending() != 0 && system->time() < end_time * (1.0 - 1e-12)) {
+      // Stopped by a signal at a sample: its checkpoint was just written.
+      if (last_checkpoint_time != system->time()) take_checkpoint();
+      writer->close();
+      stopped_by = stop.pending();
+      status = 128 + stopped_by;
+    } else {
+      if (system->time() != last_sample_time) take_sample();
+      if (last_checkpoint_time != system->time()) take_checkpoint();  // so that the run can be extended
+      for (const auto& [name, value] : integrator->report()) writer->set_attribute("integrator_" + name, value);
+      writer->finish();
+    }
   } catch (const NumericalError& e) {
     progress.finish();
     std::fprintf(stderr, "dem: numerical trouble, run stopped: %s\n", e.what());
     std::fprintf(stderr, "dem: %s holds the run up to t = %.9g s (marked incomplete)\n", output_path.c_str(),
                  last_sample_time);
     status = 1;
+  } catch (const WriterError& e) {
+    progress.finish();
+    std::fprintf(stderr, "dem: cannot write %s: %s\n", output_path.c_str(), e.what());
+    if (e.out_of_space())
+      std::fprintf(stderr,
+                   "dem: %s is marked incomplete and holds the run up to its last good flush; free some space and "
+                   "continue it with: dem run --resume %s\n",
+                   output_path.c_str(), output_path.c_str());
+    status = 1;
   } catch (const std::exception& e) {
     progress.finish();
     std::fprintf(stderr, "dem: run failed at t = %.9g s: %s\n", system->time(), e.what());
     status = 1;
   }
-  if (bonds && events_written < bonds->event_count()) {
+  if (status == 1 && bonds && events_written < bonds->event_count()) {
     // Events after the last sample of a failed run are still worth keeping.
     try {
       writer->append_events(bonds->events().subspan(events_written));
-      writer->flush();
     } catch (const std::exception&) {
     }
   }
+  try {
+    writer->close();  // no-op after finish() or close()
+  } catch (const std::exception& e) {
+    if (status == 0) {
+      std::fprintf(stderr, "dem: cannot write %s: %s\n", output_path.c_str(), e.what());
+      status = 1;
+    }
+  }
   writer.reset();
+  if (stopped_by != 0) {
+    std::fprintf(stderr,
+                 "dem: %s: stopped at t = %.9g s with a checkpoint; %s is marked incomplete. Continue with: dem run "
+                 "--resume %s\n",
+                 signal_name(stopped_by), system->time(), output_path.c_str(), output_path.c_str());
+  }
 
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   std::size_t formed = 0, formed_at_start = 0;
@@ -168,15 +370,17 @@ int run_command(const RunRequest& request) {
       }
   const std::size_t n_events = bonds ? bonds->event_count() : 0;
   const IntegratorStats& stats = integrator->stats();
-  std::printf("dem run: %s -> %s%s\n", request.scene_path.c_str(), output_path.c_str(), status ? " (incomplete)" : "");
+  std::printf("dem run: %s -> %s%s\n", resuming ? "(resumed)" : request.scene_path.c_str(), output_path.c_str(),
+              status ? " (incomplete)" : "");
+  if (resuming) std::printf("  resumed at t = %.9g s\n", start_time);
   std::printf("  particles %zu, agglomerate N0 = %zu, integrator %s, dt = %.4g s\n", system->particles().size(),
               system->cohesive_particles().size(), integrator->kind().c_str(), integrator->next_step_size());
   std::printf("  simulated %.6g s%s in %llu steps, %llu samples\n", system->time(),
               period > 0 ? fmt::format(" ({:.4g} periods)", system->time() / period).c_str() : "",
               static_cast<unsigned long long>(stats.macro_steps), static_cast<unsigned long long>(samples_taken));
   if (bonds) {
-    std::printf("  bonds: %zu at start, %zu at end; events: %zu formed (%zu at t = 0), %zu ruptured\n", bonds_at_start,
-                bonds->bond_count(), formed, formed_at_start, n_events - formed);
+    std::printf("  bonds: %zu at %s, %zu at end; events: %zu formed (%zu at t = 0), %zu ruptured\n", bonds_at_start,
+                resuming ? "resume" : "start", bonds->bond_count(), formed, formed_at_start, n_events - formed);
     std::printf("  largest bonded cluster: %zu of %zu\n", bonds->largest_cluster_size(), bonds->member_count());
   }
   if (integrator->kind() != "fixed") {
@@ -187,7 +391,7 @@ int run_command(const RunRequest& request) {
     std::printf("%s\n", line.c_str());
   }
   std::printf("  wall time %.3f s, %.3g particle-steps/s, %llu neighbour rebuilds\n", wall_s,
-              static_cast<double>(stats.particle_steps) / std::max(wall_s, 1e-9),
+              static_cast<double>(stats.particle_steps - particle_steps_at_start) / std::max(wall_s, 1e-9),
               static_cast<unsigned long long>(system->neighbor_search().build_count()));
   return status;
 }
