@@ -418,11 +418,7 @@ void WriterProcess::start(const std::vector<std::uint8_t>& open_message) {
   try {
     wait_for_reply();
   } catch (...) {
-    ended_ = true;
-    ::close(socket_);
-    socket_ = -1;
-    int status = 0;
-    ::waitpid(pid_, &status, 0);
+    reap();
     throw;
   }
 }
@@ -434,20 +430,26 @@ WriterProcess::~WriterProcess() {
     } catch (...) {
     }
   }
-  if (socket_ >= 0) ::close(socket_);
+  reap();
 }
 
 [[noreturn]] void WriterProcess::writer_died(const std::string& while_doing) {
   ended_ = true;
+  if (socket_ >= 0) {
+    ::close(socket_);
+    socket_ = -1;
+  }
   int status = 0;
   std::string how = "ended";
-  if (::waitpid(pid_, &status, 0) == pid_) {
+  const pid_t pid = pid_;
+  pid_ = -1;
+  if (::waitpid(pid, &status, 0) == pid) {
     if (WIFSIGNALED(status))
       how = "was killed by signal " + std::to_string(WTERMSIG(status));
     else if (WIFEXITED(status))
       how = "exited with status " + std::to_string(WEXITSTATUS(status));
   }
-  throw WriterError("the writer process (pid " + std::to_string(pid_) + ") " + how + " while " + while_doing + "; " +
+  throw WriterError("the writer process (pid " + std::to_string(pid) + ") " + how + " while " + while_doing + "; " +
                         path_ + " holds what it wrote before",
                     false);
 }
@@ -554,14 +556,24 @@ void WriterProcess::end(std::uint32_t how) {
     send(Out(how).take());
     wait_for_reply();
   } catch (...) {
-    ended_ = true;
-    int status = 0;
-    ::waitpid(pid_, &status, 0);
+    reap();
     throw;
   }
+  reap();
+}
+
+// The end of the stream tells the writer to stop (after an error it waits for nothing else).
+void WriterProcess::reap() {
+  if (pid_ < 0) return;
   ended_ = true;
+  if (socket_ >= 0) {
+    ::close(socket_);
+    socket_ = -1;
+  }
   int status = 0;
-  ::waitpid(pid_, &status, 0);
+  while (::waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+  }
+  pid_ = -1;
 }
 
 void WriterProcess::finish() { end(msg::finish); }

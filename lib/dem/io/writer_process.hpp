@@ -73,7 +73,8 @@ class WriterProcess {
   void send(const std::vector<std::uint8_t>& message);
   void check_replies();                   // non-blocking: throws a reported error
   void wait_for_reply();                  // blocking: returns on "done", throws on an error
-  void end(std::uint32_t how);                  // finish or close, then reap the child
+  void end(std::uint32_t how);            // finish or close, then reap the child
+  void reap();                            // end the stream, wait for the child
   [[noreturn]] void writer_died(const std::string& while_doing);
 
   std::string path_;
