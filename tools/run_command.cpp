@@ -165,16 +165,17 @@ int run_command(const RunRequest& request) {
           return 2;
         }
         const double t = system->time();
-        if (t > scene.end_time_s * (1.0 + 1e-12)) {
-          std::fprintf(stderr, "dem: cannot resume %s: its checkpoint is at t = %.9g s, after the end time %.9g s\n",
-                       output_path.c_str(), t, scene.end_time_s);
-          return 2;
-        }
         if (file.complete == 1 && request.overrides.empty()) {
           std::printf("dem run: %s is complete (t = %.9g s); nothing to do (extend it with --set run.periods=... or "
                       "--set run.time=...)\n",
                       output_path.c_str(), t);
           return 0;
+        }
+        // A fixed step may end up to one step past the end time.
+        if (t > scene.end_time_s + integrator->next_step_size()) {
+          std::fprintf(stderr, "dem: cannot resume %s: its checkpoint is at t = %.9g s, after the end time %.9g s\n",
+                       output_path.c_str(), t, scene.end_time_s);
+          return 2;
         }
       }
       if (!request.overrides.empty()) at.scene_toml = scene.resolved_toml;

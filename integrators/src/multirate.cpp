@@ -83,9 +83,9 @@ void Multirate::save_state(StateRecord& r) const {
 }
 
 void Multirate::load_state(const StateRecord& r) {
+  Integrator::load_state(r);
   if (r.real("base_step") != settings_.base_step_s)
     throw std::runtime_error("checkpoint: the base step differs from the scene's");
-  Integrator::load_state(r);
   next_step_s_ = r.real("next_step");
   grown_steps_ = r.count("grown_steps");
   substepper_.load_state(r);

@@ -29,8 +29,8 @@ void VelocityVerlet::save_state(StateRecord& r) const {
 }
 
 void VelocityVerlet::load_state(const StateRecord& r) {
-  if (r.real("step") != step_s_) throw std::runtime_error("checkpoint: the time step differs from the scene's");
   Integrator::load_state(r);
+  if (r.real("step") != step_s_) throw std::runtime_error("checkpoint: the time step differs from the scene's");
   start_time_s_ = r.real("start_time");
 }
 
