@@ -17,6 +17,16 @@ dem_add_test(test_scene test_main.cpp test_scene.cpp)
 dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 target_link_libraries(test_run_writer PRIVATE HDF5::HDF5)  # reads the files back through the C API
 dem_add_test(test_cli test_main.cpp test_cli.cpp)
+# Checkpoints in-process, and restart and crash safety through `dem run`; both read the
+# files through the HDF5 C API.
+dem_add_test(test_checkpoint test_main.cpp test_checkpoint.cpp)
+target_link_libraries(test_checkpoint PRIVATE HDF5::HDF5)
+dem_add_test(test_restart test_main.cpp test_restart.cpp)
+target_link_libraries(test_restart PRIVATE HDF5::HDF5)
+if(DEM_SANITIZE)
+  # Runs are 10-20 times slower under the sanitizers: fewer and shorter killed runs there.
+  target_compile_definitions(test_restart PRIVATE DEM_TEST_SHORT)
+endif()
 dem_add_test(test_arkode_reference test_main.cpp test_arkode_reference.cpp)
 # Physics checks and hard cases written once over the integrator kinds (integrator_kinds.hpp).
 dem_add_test(test_integrators_shared test_main.cpp test_integrators_shared.cpp)

@@ -1,0 +1,638 @@
+// Restart and crash safety through the `dem` program (docs/reliability.md, "Restart and
+// crash safety"; issue 4, points 1-3). Files are read back through the HDF5 C API and
+// compared byte for byte: /series, /events, /snapshots, the final checkpoint's positions,
+// velocities and forces, and the integrator's statistics.
+//
+//   - a run of N steps equals N/2 steps resumed for N/2 more, for every integrator;
+//   - SIGKILL at random moments: every file opens, says complete = 0 and resumes to the
+//     uninterrupted run's final state, bit for bit;
+//   - SIGINT / SIGTERM: a checkpoint, a message, exit status 130 / 143, and the resumed run
+//     is the uninterrupted one;
+//   - a full disk (RLIMIT_FSIZE; a 1 MB tmpfs when the test may mount one) and an
+//     unwritable path: exit status 1, a message, and a file that is complete = 0, reads
+//     back whole and resumes once there is room.
+#include <doctest/doctest.h>
+#include <fcntl.h>
+#include <hdf5.h>
+#include <sys/mount.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "integrator_kinds.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string env(const char* name) {
+  const char* v = std::getenv(name);
+  REQUIRE_MESSAGE(v != nullptr, std::string(name) << " must be set (ctest sets it)");
+  return v;
+}
+
+fs::path scratch_dir() {
+  const fs::path dir = fs::temp_directory_path() / ("dem_test_restart_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return dir;
+}
+
+fs::path scratch_file(const std::string& name) {
+  const fs::path file = scratch_dir() / name;
+  fs::remove(file);
+  return file;
+}
+
+// ---------------------------------------------------------------------------------------
+// Running `dem`: fork and exec, stdout and stderr into one pipe. Reading the pipe to its end
+// also waits for the writer process, which holds the pipe until it has closed the file.
+
+struct Launched {
+  pid_t pid = -1;
+  int output = -1;
+};
+
+struct Finished {
+  int raw = 0;
+  std::string output;
+  bool exited() const { return WIFEXITED(raw); }
+  int status() const { return WIFEXITED(raw) ? WEXITSTATUS(raw) : -1; }
+  bool killed_by(int sig) const { return WIFSIGNALED(raw) && WTERMSIG(raw) == sig; }
+};
+
+Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY) {
+  const std::string exe = env("DEM_EXE");
+  int fds[2];
+  REQUIRE(::pipe(fds) == 0);
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::dup2(fds[1], STDOUT_FILENO);
+    ::dup2(fds[1], STDERR_FILENO);
+    ::close(fds[0]);
+    ::close(fds[1]);
+    if (file_size_limit != RLIM_INFINITY) {
+      const rlimit limit{file_size_limit, file_size_limit};
+      ::setrlimit(RLIMIT_FSIZE, &limit);
+    }
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(exe.c_str()));
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    ::execv(exe.c_str(), argv.data());
+    std::_Exit(127);
+  }
+  ::close(fds[1]);
+  return {pid, fds[0]};
+}
+
+Finished collect(const Launched& l) {
+  Finished f;
+  std::array<char, 4096> buffer{};
+  for (;;) {
+    const ssize_t n = ::read(l.output, buffer.data(), buffer.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    f.output.append(buffer.data(), static_cast<std::size_t>(n));
+  }
+  ::close(l.output);
+  REQUIRE(::waitpid(l.pid, &f.raw, 0) == l.pid);
+  return f;
+}
+
+Finished run_dem(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY) {
+  return collect(launch(args, file_size_limit));
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// ---------------------------------------------------------------------------------------
+// What a file holds, as raw bytes.
+
+struct FileContent {
+  bool opened = false;
+  int complete = -1;
+  std::map<std::string, std::vector<unsigned char>> data;  // compared between files
+  std::vector<hsize_t> series_lengths, event_lengths;
+  bool has_checkpoint = false;
+  double checkpoint_time = -1.0;
+  double last_sample_time = -1.0;
+  std::size_t snapshots = 0;
+};
+
+std::vector<std::string> link_names(hid_t group) {
+  std::vector<std::string> names;
+  H5G_info_t info{};
+  if (H5Gget_info(group, &info) < 0) return names;
+  for (hsize_t k = 0; k < info.nlinks; ++k) {
+    const ssize_t n = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (n <= 0) continue;
+    std::string name(static_cast<std::size_t>(n), '\0');
+    H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size() + 1, H5P_DEFAULT);
+    names.push_back(name);
+  }
+  return names;
+}
+
+// Dataset `name` of `loc` as bytes in its native type; its first dimension in `rows`.
+bool read_raw(hid_t loc, const std::string& name, std::vector<unsigned char>& bytes, hsize_t& rows) {
+  const hid_t ds = H5Dopen2(loc, name.c_str(), H5P_DEFAULT);
+  if (ds < 0) return false;
+  const hid_t space = H5Dget_space(ds);
+  const hid_t type = H5Dget_type(ds);
+  const hid_t native = H5Tget_native_type(type, H5T_DIR_ASCEND);
+  const hssize_t elements = H5Sget_simple_extent_npoints(space);
+  std::array<hsize_t, 2> dims{};
+  H5Sget_simple_extent_dims(space, dims.data(), nullptr);
+  rows = dims[0];
+  bytes.assign(static_cast<std::size_t>(elements) * H5Tget_size(native), 0);
+  const bool ok = elements == 0 || H5Dread(ds, native, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()) >= 0;
+  H5Tclose(native);
+  H5Tclose(type);
+  H5Sclose(space);
+  H5Dclose(ds);
+  return ok;
+}
+
+bool read_double_attribute(hid_t loc, const char* obj, const char* name, double& value) {
+  const hid_t attr = H5Aopen_by_name(loc, obj, name, H5P_DEFAULT, H5P_DEFAULT);
+  if (attr < 0) return false;
+  const bool ok = H5Aread(attr, H5T_NATIVE_DOUBLE, &value) >= 0;
+  H5Aclose(attr);
+  return ok;
+}
+
+FileContent read_content(const fs::path& path) {
+  FileContent c;
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (file < 0) return c;
+  c.opened = true;
+  if (const hid_t a = H5Aopen_by_name(file, "/", "complete", H5P_DEFAULT, H5P_DEFAULT); a >= 0) {
+    H5Aread(a, H5T_NATIVE_INT, &c.complete);
+    H5Aclose(a);
+  }
+  // The integrator's statistics (written at the end).
+  H5O_info_t info{};
+  H5Oget_info2(file, &info, H5O_INFO_NUM_ATTRS);
+  for (hsize_t k = 0; k < info.num_attrs; ++k) {
+    std::array<char, 256> name{};
+    H5Aget_name_by_idx(file, "/", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT);
+    if (std::strncmp(name.data(), "integrator_", 11) != 0) continue;
+    double v = 0.0;
+    if (read_double_attribute(file, "/", name.data(), v)) {
+      std::vector<unsigned char> bytes(sizeof v);
+      std::memcpy(bytes.data(), &v, sizeof v);
+      c.data[std::string("/@") + name.data()] = bytes;
+    }
+  }
+  for (const char* group : {"/series", "/events"}) {
+    const hid_t g = H5Gopen2(file, group, H5P_DEFAULT);
+    if (g < 0) continue;
+    for (const std::string& name : link_names(g)) {
+      std::vector<unsigned char> bytes;
+      hsize_t rows = 0;
+      if (!read_raw(g, name, bytes, rows)) continue;
+      c.data[std::string(group) + "/" + name] = bytes;
+      (group[1] == 's' ? c.series_lengths : c.event_lengths).push_back(rows);
+      if (group[1] == 's' && name == "t" && rows > 0) std::memcpy(&c.last_sample_time, &bytes[(rows - 1) * 8], 8);
+    }
+    H5Gclose(g);
+  }
+  if (H5Lexists(file, "snapshots", H5P_DEFAULT) > 0) {
+    const hid_t g = H5Gopen2(file, "snapshots", H5P_DEFAULT);
+    for (const std::string& name : link_names(g)) {
+      const hid_t s = H5Gopen2(g, name.c_str(), H5P_DEFAULT);
+      for (const char* d : {"position", "velocity", "type"}) {
+        std::vector<unsigned char> bytes;
+        hsize_t rows = 0;
+        if (read_raw(s, d, bytes, rows)) c.data["/snapshots/" + name + "/" + d] = bytes;
+      }
+      double t = 0.0;
+      if (read_double_attribute(s, ".", "t", t)) {
+        std::vector<unsigned char> bytes(sizeof t);
+        std::memcpy(bytes.data(), &t, sizeof t);
+        c.data["/snapshots/" + name + "/@t"] = bytes;
+      }
+      H5Gclose(s);
+      ++c.snapshots;
+    }
+    H5Gclose(g);
+  }
+  if (H5Lexists(file, "checkpoint", H5P_DEFAULT) > 0) {
+    const hid_t g = H5Gopen2(file, "checkpoint", H5P_DEFAULT);
+    int latest = -1;
+    if (const hid_t a = H5Aopen(g, "latest", H5P_DEFAULT); a >= 0) {
+      H5Aread(a, H5T_NATIVE_INT, &latest);
+      H5Aclose(a);
+    }
+    if (latest >= 0) {
+      const std::string system = std::to_string(latest) + "/system";
+      const hid_t s = H5Gopen2(g, system.c_str(), H5P_DEFAULT);
+      if (s >= 0) {
+        c.has_checkpoint = read_double_attribute(s, ".", "time", c.checkpoint_time);
+        for (const char* d : {"position", "velocity", "force"}) {
+          std::vector<unsigned char> bytes;
+          hsize_t rows = 0;
+          if (read_raw(s, d, bytes, rows)) c.data[std::string("/checkpoint/latest/system/") + d] = bytes;
+        }
+        H5Gclose(s);
+      }
+    }
+    H5Gclose(g);
+  }
+  H5Fclose(file);
+  return c;
+}
+
+// The checks a file of an interrupted run must pass: it opens, it says complete = 0, and its
+// /series and /events are each of one length (0 if the run was killed before its first
+// sample reached the writer).
+void check_incomplete_file(const FileContent& c) {
+  REQUIRE(c.opened);
+  CHECK(c.complete == 0);
+  REQUIRE(c.series_lengths.size() >= 10);
+  for (const hsize_t n : c.series_lengths) CHECK(n == c.series_lengths.front());
+  REQUIRE(c.event_lengths.size() == 6);
+  for (const hsize_t n : c.event_lengths) CHECK(n == c.event_lengths.front());
+}
+
+// Byte-for-byte equality, naming the first few datasets that differ.
+void check_identical(const FileContent& a, const FileContent& b) {
+  REQUIRE(a.opened);
+  REQUIRE(b.opened);
+  CHECK(a.complete == b.complete);
+  int differences = 0;
+  for (const auto& [name, bytes] : a.data) {
+    const auto it = b.data.find(name);
+    if (it == b.data.end() || it->second != bytes) {
+      if (++differences <= 5) FAIL_CHECK("differs: " << name);
+    }
+  }
+  for (const auto& [name, bytes] : b.data)
+    if (a.data.count(name) == 0 && ++differences <= 5) FAIL_CHECK("only in one file: " << name);
+  CHECK(differences == 0);
+  CHECK(a.data.size() >= 23);  // 14 series, 6 events, the checkpoint's 3 arrays (and snapshots, stats)
+}
+
+std::string source(const std::string& relative) { return (fs::path(env("DEM_SOURCE_DIR")) / relative).string(); }
+
+// The paper's bed at 8 x 8 x 8 with its 33-particle agglomerate, plus `extra` settings.
+std::vector<std::string> small_paper(const std::string& kind, std::vector<std::string> extra) {
+  std::vector<std::string> a = {"run",
+                                source("data/scenes/paper.toml"),
+                                "--quiet",
+                                "--set",
+                                "particles.lattice.counts=[8,8,8]",
+                                "--set",
+                                "domain.x_length=8e-4",
+                                "--set",
+                                "domain.y_length=8e-4",
+                                "--set",
+                                "particles.agglomerate.centre_index=[4,4,4]",
+                                "--set",
+                                "integrator.kind=" + kind};
+  for (const std::string& e : extra) {
+    a.push_back("--set");
+    a.push_back(e);
+  }
+  return a;
+}
+
+std::vector<std::string> with_out(std::vector<std::string> args, const fs::path& out) {
+  args.push_back("--out");
+  args.push_back(out.string());
+  return args;
+}
+
+std::vector<std::string> resume(const fs::path& file, std::vector<std::string> sets = {}) {
+  std::vector<std::string> a = {"run", "--resume", file.string(), "--quiet"};
+  for (const std::string& s : sets) {
+    a.push_back("--set");
+    a.push_back(s);
+  }
+  return a;
+}
+
+double attribute_of(const fs::path& path, const char* name) {
+  double v = -1.0;
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (file >= 0) {
+    read_double_attribute(file, "/", name, v);
+    H5Fclose(file);
+  }
+  return v;
+}
+
+#ifdef DEM_TEST_SHORT
+constexpr int kKillTrials = 8;           // under the sanitizers: 12 kills
+const char* const kKillPeriods = "0.01";
+#else
+constexpr int kKillTrials = 24;          // 36 kills
+const char* const kKillPeriods = "0.05";
+#endif
+
+}  // namespace
+
+// Issue 4, point 1. The split falls on a sample: k series intervals equal the end time
+// exactly in floating point (2e-5 s = 16 x 1.25e-6 s), so the uninterrupted run has a
+// sample, and so a block boundary of every integrator, at the same place.
+TEST_CASE_TEMPLATE("dem run: N steps equal N/2 steps resumed for N/2 more, bit for bit", K, DEM_INTEGRATOR_KINDS) {
+  struct Case {
+    const char* name;
+    std::vector<std::string> args;
+    const char* half;
+    const char* full;
+  };
+  const std::string kind = K::name;
+  const std::vector<Case> cases = {
+      // Wall, gravity, cohesion: 134 bond events in 4e-5 s, 48 of them after the split.
+      {"small paper bed", small_paper(kind, {"output.series_interval=1.25e-6"}), "run.periods=0.002",
+       "run.periods=0.004"},
+      // The granular gas: the hybrid integrator's event-driven path (97% of particle-steps).
+      {"granular gas",
+       {"run", source("data/scenes/granular_gas.toml"), "--quiet", "--set", "particles.lattice.counts=[4,4,16]", "--set",
+        "domain.x_length=8e-4", "--set", "domain.y_length=8e-4", "--set", "output.series_interval=1e-5", "--set",
+        "integrator.kind=" + kind},
+       "run.periods=0.02", "run.periods=0.04"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(std::string(c.name));
+    const fs::path full = scratch_file(kind + "_full.h5");
+    const fs::path split = scratch_file(kind + "_split.h5");
+    auto args = c.args;
+    args.insert(args.end(), {"--set", c.full});
+    const Finished a = run_dem(with_out(args, full));
+    CAPTURE(a.output);
+    REQUIRE(a.status() == 0);
+    args = c.args;
+    args.insert(args.end(), {"--set", c.half});
+    const Finished b = run_dem(with_out(args, split));
+    CAPTURE(b.output);
+    REQUIRE(b.status() == 0);
+    const FileContent at_half = read_content(split);
+    const double half_steps = attribute_of(split, "integrator_macro_steps");
+    const Finished r = run_dem(resume(split, {c.full}));
+    CAPTURE(r.output);
+    REQUIRE(r.status() == 0);
+    const FileContent x = read_content(full), y = read_content(split);
+    CHECK(x.complete == 1);
+    check_identical(x, y);
+    const double steps = attribute_of(full, "integrator_macro_steps");
+    CHECK(steps > half_steps);
+    CHECK(half_steps > 0.4 * steps);
+    MESSAGE(kind << ", " << std::string(c.name) << ": " << steps << " steps, split after " << half_steps << "; "
+                 << x.event_lengths.front() << " events (" << at_half.event_lengths.front() << " before the split), "
+                 << x.series_lengths.front() << " samples: identical");
+  }
+}
+
+// Issue 4, point 2.
+TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is incomplete and resumes exactly") {
+  const std::vector<std::string> kinds = {"fixed", "multirate", "hybrid"};
+  // Dense output: a sample every 63 steps (a flush each), a checkpoint every 5 samples, a
+  // snapshot every 10: most of the run's time is spent near the writer.
+  auto scene = [&](const std::string& kind) {
+    return small_paper(kind, {"output.series_interval=2e-6", "output.checkpoint_interval=1e-5",
+                              "output.snapshot_interval=2e-5", std::string("run.periods=") + kKillPeriods});
+  };
+  std::map<std::string, FileContent> reference;
+  std::map<std::string, double> wall;
+  for (const std::string& kind : kinds) {
+    const fs::path ref = scratch_file("kill_reference_" + kind + ".h5");
+    const auto t0 = std::chrono::steady_clock::now();
+    const Finished f = run_dem(with_out(scene(kind), ref));
+    wall[kind] = seconds_since(t0);
+    REQUIRE(f.status() == 0);
+    reference[kind] = read_content(ref);
+    REQUIRE(reference[kind].complete == 1);
+  }
+  std::mt19937 random(20261213u);
+  int kills = 0, no_file = 0, finished_first = 0, resumes = 0, identical = 0, attempts = 0, from_checkpoint = 0,
+      complete_after_kill = 0;
+  const auto t_start = std::chrono::steady_clock::now();
+  for (int trial = 0; trial < kKillTrials && attempts < 4 * kKillTrials; ++attempts) {
+    const std::string kind = kinds[static_cast<std::size_t>(trial) % kinds.size()];
+    CAPTURE(kind);
+    CAPTURE(trial);
+    const fs::path out = scratch_file("killed_" + std::to_string(trial) + ".h5");
+    std::uniform_real_distribution<double> moment(0.0, wall[kind]);
+    // The first kill, at a random moment of the run.
+    Launched l = launch(with_out(scene(kind), out));
+    std::this_thread::sleep_for(std::chrono::duration<double>(moment(random)));
+    ::kill(l.pid, SIGKILL);
+    Finished f = collect(l);
+    if (!f.killed_by(SIGKILL)) {  // it had finished: not a kill
+      ++finished_first;
+      continue;
+    }
+    ++kills;
+    if (!fs::exists(out)) {  // killed before the writer created the file: nothing to check
+      ++no_file;
+      continue;
+    }
+    FileContent c = read_content(out);
+    if (c.opened && c.complete == 1) {
+      // Killed after it had sent its last call: the writer finished the file. Then it must
+      // be the uninterrupted run's.
+      ++complete_after_kill;
+      check_identical(reference[kind], c);
+      identical += c.data == reference[kind].data;
+      ++trial;
+      continue;
+    }
+    check_incomplete_file(c);
+    from_checkpoint += c.has_checkpoint;
+    // Every other trial: resume, and kill the resumed run too.
+    if (trial % 2 == 1) {
+      l = launch(resume(out));
+      std::this_thread::sleep_for(std::chrono::duration<double>(0.5 * moment(random)));
+      ::kill(l.pid, SIGKILL);
+      f = collect(l);
+      if (f.killed_by(SIGKILL)) {
+        ++kills;
+        check_incomplete_file(read_content(out));
+      }
+      ++resumes;
+    }
+    // Resume to the end.
+    f = run_dem(resume(out));
+    CAPTURE(f.output);
+    ++resumes;
+    REQUIRE(f.status() == 0);
+    c = read_content(out);
+    CHECK(c.complete == 1);
+    check_identical(reference[kind], c);
+    identical += c.data == reference[kind].data;
+    ++trial;
+  }
+  MESSAGE(kills << " SIGKILLs (" << no_file << " before the file existed, " << from_checkpoint
+                << " files with a checkpoint, " << complete_after_kill
+                << " killed after their last call: complete and identical), " << resumes << " resumes, " << identical
+                << " resumed runs identical to the uninterrupted one; " << finished_first
+                << " launches finished before their kill; reference runs "
+                << wall["fixed"] << " / " << wall["multirate"] << " / " << wall["hybrid"] << " s; "
+                << seconds_since(t_start) << " s in all");
+  CHECK(kills >= 20 * kKillTrials / 24);
+  CHECK(identical == kKillTrials);
+}
+
+// Issue 4, point 3: SIGINT and SIGTERM.
+TEST_CASE("dem run stopped by SIGINT or SIGTERM writes a checkpoint, exits 130 / 143 with a message, and resumes exactly") {
+  // A checkpoint only at t = 0 on schedule (every 100 samples = 1e-3 s, after the end): the
+  // checkpoint the resume starts from is the one the signal wrote.
+  const auto args = small_paper("fixed", {"output.series_interval=1e-5", "run.periods=0.05"});
+  const fs::path ref = scratch_file("signal_reference.h5");
+  const auto t0 = std::chrono::steady_clock::now();
+  REQUIRE(run_dem(with_out(args, ref)).status() == 0);
+  const double wall = seconds_since(t0);
+  const FileContent reference = read_content(ref);
+  for (const int sig : {SIGINT, SIGTERM}) {
+    const std::string name = sig == SIGINT ? "SIGINT" : "SIGTERM";
+    CAPTURE(name);
+    const fs::path out = scratch_file("signal_" + name + ".h5");
+    Finished f;
+    for (double delay = 0.5 * wall; delay > 1e-3; delay *= 0.5) {  // until the signal lands mid-run
+      const Launched l = launch(with_out(args, out));
+      std::this_thread::sleep_for(std::chrono::duration<double>(delay));
+      ::kill(l.pid, sig);
+      f = collect(l);
+      if (f.status() != 0) break;
+    }
+    CAPTURE(f.output);
+    CHECK(f.status() == 128 + sig);
+    CHECK(f.output.find(name + ": stopped at t = ") != std::string::npos);
+    CHECK(f.output.find("with a checkpoint") != std::string::npos);
+    CHECK(f.output.find("dem run --resume " + out.string()) != std::string::npos);
+    const FileContent c = read_content(out);
+    check_incomplete_file(c);
+    CHECK(c.series_lengths.front() >= 2);
+    REQUIRE(c.has_checkpoint);
+    CHECK(c.checkpoint_time > 0.0);
+    CHECK(c.checkpoint_time == c.last_sample_time);  // at the last sample, not at t = 0
+    const Finished r = run_dem(resume(out));
+    CAPTURE(r.output);
+    REQUIRE(r.status() == 0);
+    check_identical(reference, read_content(out));
+    MESSAGE(name << ": stopped at t = " << c.checkpoint_time << " s (" << c.series_lengths.front()
+                 << " samples), exit status " << f.status() << "; resumed run identical");
+  }
+}
+
+// Issue 4, point 3: a full disk, simulated by RLIMIT_FSIZE (any user).
+TEST_CASE("dem run on a full disk (RLIMIT_FSIZE): exit status 1, a message, an incomplete file that resumes") {
+  const auto args = small_paper("multirate", {"run.periods=0.1", "output.series_interval=1e-5",
+                                              "output.snapshot_interval=1e-5", "output.checkpoint_interval=1e-4"});
+  const fs::path ref = scratch_file("fsize_reference.h5");
+  REQUIRE(run_dem(with_out(args, ref)).status() == 0);
+  const FileContent reference = read_content(ref);
+  const fs::path out = scratch_file("fsize.h5");
+  const rlim_t limit = 1500 * 1024;  // the whole file needs 3.2 MB; the writer keeps 512 kB spare
+  const Finished f = run_dem(with_out(args, out), limit);
+  CAPTURE(f.output);
+  CHECK(f.status() == 1);
+  CHECK(f.output.find("no space left") != std::string::npos);
+  CHECK(f.output.find("RLIMIT_FSIZE") != std::string::npos);
+  CHECK(f.output.find("dem run --resume " + out.string()) != std::string::npos);
+  CHECK_FALSE(fs::exists(out.string() + ".damaged"));
+  CHECK(fs::file_size(out) <= limit);
+  const FileContent c = read_content(out);
+  check_incomplete_file(c);
+  CHECK(c.has_checkpoint);
+  CHECK(c.series_lengths.front() < reference.series_lengths.front());
+  const Finished r = run_dem(resume(out));  // room again: no limit
+  CAPTURE(r.output);
+  REQUIRE(r.status() == 0);
+  check_identical(reference, read_content(out));
+  MESSAGE("RLIMIT_FSIZE " << limit / 1024 << " kB: stopped with " << c.series_lengths.front() << " of "
+                          << reference.series_lengths.front() << " samples, " << fs::file_size(ref) / 1024
+                          << " kB needed; resumed without the limit: identical");
+}
+
+// Issue 4, point 3: a really full file system, a 1 MB tmpfs (needs root; skipped otherwise).
+TEST_CASE("dem run on a full 1 MB tmpfs: exit status 1, a message, an incomplete file that resumes once there is room") {
+  const fs::path dir = scratch_dir() / "tmpfs";
+  fs::create_directories(dir);
+  if (::geteuid() != 0 || ::mount("tmpfs", dir.c_str(), "tmpfs", 0, "size=1m") != 0) {
+    MESSAGE("skipped: cannot mount a tmpfs here (" << std::strerror(errno) << "); the RLIMIT_FSIZE test covers it");
+    return;
+  }
+  struct Unmount {
+    fs::path dir;
+    ~Unmount() { ::umount2(dir.c_str(), MNT_DETACH); }
+  } unmount{dir};
+  const auto args = small_paper("fixed", {"run.periods=0.1", "output.snapshot_interval=1e-5"});
+  const fs::path ref = scratch_file("tmpfs_reference.h5");
+  REQUIRE(run_dem(with_out(args, ref)).status() == 0);
+  const FileContent reference = read_content(ref);
+  const fs::path out = dir / "full.h5";
+  const Finished f = run_dem(with_out(args, out));
+  CAPTURE(f.output);
+  CHECK(f.status() == 1);
+  CHECK(f.output.find("no space left") != std::string::npos);
+  CHECK(f.output.find("free on the file system") != std::string::npos);
+  const FileContent c = read_content(out);
+  check_incomplete_file(c);
+  CHECK(c.has_checkpoint);
+  CHECK_FALSE(fs::exists(out.string() + ".damaged"));
+  REQUIRE(::mount("tmpfs", dir.c_str(), "tmpfs", MS_REMOUNT, "size=64m") == 0);  // room again
+  const Finished r = run_dem(resume(out));
+  CAPTURE(r.output);
+  REQUIRE(r.status() == 0);
+  check_identical(reference, read_content(out));
+  MESSAGE("1 MB tmpfs: stopped with " << c.series_lengths.front() << " of " << reference.series_lengths.front()
+                                      << " samples and " << c.snapshots << " of " << reference.snapshots
+                                      << " snapshots; resumed on 64 MB: identical");
+}
+
+TEST_CASE("dem run with an unwritable output path: exit status 1, a message naming it, no file") {
+  const fs::path not_a_dir = scratch_file("plain_file");
+  { std::FILE* f = std::fopen(not_a_dir.c_str(), "w"); std::fclose(f); }
+  for (const fs::path& out : {fs::path("/nonexistent_dem_dir/x.h5"), not_a_dir / "x.h5", scratch_dir()}) {
+    CAPTURE(out);
+    const Finished f = run_dem(with_out(small_paper("fixed", {"run.periods=0.01"}), out));
+    CAPTURE(f.output);
+    CHECK(f.status() == 1);
+    CHECK(f.output.find("cannot write the output") != std::string::npos);
+    CHECK(f.output.find(out.string()) != std::string::npos);
+    if (out != scratch_dir()) CHECK_FALSE(fs::exists(out));
+  }
+}
+
+TEST_CASE("dem run --resume refuses what it cannot continue exactly") {
+  const fs::path done = scratch_file("resume_done.h5");
+  REQUIRE(run_dem(with_out(small_paper("fixed", {"run.periods=0.01"}), done)).status() == 0);
+  auto status_and = [](const Finished& f, int status, const std::string& text) {
+    CAPTURE(f.output);
+    CHECK(f.status() == status);
+    CHECK(f.output.find(text) != std::string::npos);
+  };
+  status_and(run_dem(resume(done)), 0, "nothing to do");
+  status_and(run_dem(resume(done, {"integrator.kind=multirate"})), 2, "only run.periods or run.time");
+  status_and(run_dem(resume(done, {"run.periods=0.005"})), 2, "after the end time");
+  status_and(run_dem(resume(scratch_file("absent.h5"))), 2, "no such file");
+  const fs::path text = scratch_file("text.h5");
+  { std::FILE* f = std::fopen(text.c_str(), "w"); std::fputs("no\n", f); std::fclose(f); }
+  status_and(run_dem(resume(text)), 2, "not an HDF5 file");
+  status_and(run_dem({"run", source("data/scenes/paper.toml"), "--resume", done.string()}), 2, "not both");
+  status_and(run_dem({"run", "--resume", done.string(), "--out", text.string()}), 2, "no --out");
+  status_and(run_dem({"run"}), 2, "--resume");
+  // Extending a complete run is allowed and continues it (exactness: the first test case).
+  status_and(run_dem(resume(done, {"run.periods=0.02"})), 0, "resumed at t = ");
+  CHECK(read_content(done).complete == 1);
+}
