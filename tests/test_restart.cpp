@@ -73,7 +73,8 @@ struct Finished {
   bool killed_by(int sig) const { return WIFSIGNALED(raw) && WTERMSIG(raw) == sig; }
 };
 
-Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY) {
+Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY,
+                const char* set_env = nullptr) {
   const std::string exe = env("DEM_EXE");
   int fds[2];
   REQUIRE(::pipe(fds) == 0);
@@ -84,6 +85,7 @@ Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = R
     ::dup2(fds[1], STDERR_FILENO);
     ::close(fds[0]);
     ::close(fds[1]);
+    if (set_env != nullptr) ::setenv(set_env, "1", 1);
     if (file_size_limit != RLIM_INFINITY) {
       const rlimit limit{file_size_limit, file_size_limit};
       ::setrlimit(RLIMIT_FSIZE, &limit);
@@ -113,8 +115,9 @@ Finished collect(const Launched& l) {
   return f;
 }
 
-Finished run_dem(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY) {
-  return collect(launch(args, file_size_limit));
+Finished run_dem(const std::vector<std::string>& args, rlim_t file_size_limit = RLIM_INFINITY,
+                 const char* set_env = nullptr) {
+  return collect(launch(args, file_size_limit, set_env));
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -562,6 +565,37 @@ TEST_CASE("dem run on a full disk (RLIMIT_FSIZE): exit status 1, a message, an i
   MESSAGE("RLIMIT_FSIZE " << limit / 1024 << " kB: stopped with " << c.series_lengths.front() << " of "
                           << reference.series_lengths.front() << " samples, " << fs::file_size(ref) / 1024
                           << " kB needed; resumed without the limit: identical");
+}
+
+// The fallback behind the space check: if a write fails anyway (another process filled the
+// disk, an I/O error), HDF5 1.10 usually leaves a damaged file (measured without the space
+// check, RLIMIT_FSIZE 300 to 2000 kB: 17 of 18 files did not read back whole). The writer
+// reads the file back and, if it does not read back, renames it to FILE.h5.damaged: no
+// damaged file stays under the output's name.
+TEST_CASE("a write that fails inside HDF5 leaves either a whole file or none under the output's name") {
+  const auto args = small_paper("fixed", {"run.periods=0.1", "output.series_interval=1e-5",
+                                          "output.snapshot_interval=1e-5"});
+  int damaged = 0, whole = 0;
+  for (const rlim_t kb : {400, 700, 1000, 1300}) {
+    CAPTURE(kb);
+    const fs::path out = scratch_file("hdf5_failed_" + std::to_string(kb) + ".h5");
+    fs::remove(out.string() + ".damaged");
+    const Finished f = run_dem(with_out(args, out), kb * 1024, "DEM_TEST_SKIP_SPACE_CHECK");
+    CAPTURE(f.output);
+    CHECK(f.status() == 1);
+    CHECK(f.output.find("File too large") != std::string::npos);
+    if (fs::exists(out)) {
+      CHECK(f.output.find("read back whole") != std::string::npos);
+      check_incomplete_file(read_content(out));
+      ++whole;
+    } else {
+      CHECK(fs::exists(out.string() + ".damaged"));
+      CHECK(f.output.find("renamed to " + out.string() + ".damaged") != std::string::npos);
+      ++damaged;
+    }
+  }
+  MESSAGE("HDF5 failing inside a flush (no space check): " << damaged << " files damaged and renamed, " << whole
+                                                           << " read back whole");
 }
 
 // Issue 4, point 3: a really full file system, a 1 MB tmpfs (needs root; skipped otherwise).

@@ -23,6 +23,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <stdexcept>
 #include <string_view>
@@ -509,6 +510,10 @@ struct RunWriter::Impl {
   // Throws OutOfSpaceError unless a write of `bytes` raw bytes (plus HDF5's overhead) fits
   // on the file system and under RLIMIT_FSIZE. Called before anything that can grow the file.
   void require_space(std::uint64_t bytes, const char* what) const {
+    // Test hook (tests/test_restart.cpp): let HDF5 itself run into the full disk, to test what
+    // happens when this estimate is wrong or another process fills the disk meanwhile.
+    static const bool skip = std::getenv("DEM_TEST_SKIP_SPACE_CHECK") != nullptr;
+    if (skip) return;
     const std::uint64_t need = 2 * bytes + kSpaceReserve;
     std::filesystem::path dir = std::filesystem::path(path).parent_path();
     if (dir.empty()) dir = ".";
@@ -972,6 +977,44 @@ RunFile read_run_file(const std::string& path) {
     e.normal_velocity_m_per_s = nv[k];
   }
   return f;
+}
+
+void verify_run_file(const std::string& path) {
+  read_run_file(path);  // the root attributes, /series/t, the latest checkpoint, /events
+  Hid file = make(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, path, "H5Fopen (read)");
+  // Reads every dataset of a group whole; returns the common first dimension (or throws).
+  auto read_group = [&](hid_t group, const std::string& where, bool same_length) {
+    std::optional<hsize_t> length;
+    for (const std::string& name : link_names(group, path, where)) {
+      const std::string what = where + name;
+      Hid ds = make(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose, path, "H5Dopen2(" + what + ")");
+      Hid space = make(H5Dget_space(ds.get()), H5Sclose, path, "H5Dget_space(" + what + ")");
+      const hssize_t elements = H5Sget_simple_extent_npoints(space.get());
+      if (elements < 0) fail(path, "H5Sget_simple_extent_npoints(" + what + ")");
+      const hsize_t n = dataset_length(ds.get(), path, what);
+      if (same_length && length && n != *length)
+        throw std::runtime_error(path + ": the datasets of " + where + " differ in length");
+      length = n;
+      Hid type = make(H5Dget_type(ds.get()), H5Tclose, path, "H5Dget_type(" + what + ")");
+      Hid native = make(H5Tget_native_type(type.get(), H5T_DIR_ASCEND), H5Tclose, path, "H5Tget_native_type");
+      std::vector<unsigned char> bytes(static_cast<std::size_t>(elements) * H5Tget_size(native.get()));
+      if (elements > 0)
+        check(H5Dread(ds.get(), native.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()), path, "H5Dread(" + what + ")");
+    }
+  };
+  for (const char* name : {"series", "events"}) {
+    Hid group = make(H5Gopen2(file.get(), name, H5P_DEFAULT), H5Gclose, path, std::string("H5Gopen2(/") + name + ")");
+    read_group(group.get(), std::string("/") + name + "/", true);
+  }
+  if (has_link(file.get(), "snapshots", path)) {
+    Hid snapshots = make(H5Gopen2(file.get(), "snapshots", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/snapshots)");
+    for (const std::string& name : link_names(snapshots.get(), path, "/snapshots/")) {
+      const std::string where = "/snapshots/" + name + "/";
+      Hid s = make(H5Gopen2(snapshots.get(), name.c_str(), H5P_DEFAULT), H5Gclose, path, "H5Gopen2(" + where + ")");
+      read_scalar_attribute<double>(s.get(), "t", H5T_NATIVE_DOUBLE, path, where + "@");
+      read_group(s.get(), where, true);
+    }
+  }
 }
 
 std::size_t RunWriter::sample_count() const {

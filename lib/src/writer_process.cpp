@@ -228,20 +228,38 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
     if (!send_all(fd, out.take())) std::fprintf(stderr, "dem (writer): %s\n", error.c_str());
   };
   // A failed call: close the file. After a refused write (no space) it is as of its last
-  // flush. After a write that HDF5 failed midway it may not be: then it is checked and, if
-  // it does not read back, renamed so that no damaged file is left under the output name.
+  // flush. After a write that HDF5 failed midway it may not be: then it is read back whole
+  // (in a child: HDF5 can crash on a damaged file) and, if that fails, renamed, so that no
+  // damaged file is left under the output name.
   auto failed = [&](const std::exception& e) {
     error = e.what();
     out_of_space = dynamic_cast<const OutOfSpaceError*>(&e) != nullptr;
     writer.reset();
     if (!out_of_space && !path.empty() && std::filesystem::exists(path)) {
-      try {
-        read_run_file(path);
-      } catch (const std::exception& check) {
+      std::string problem;
+      const pid_t checker = ::fork();
+      if (checker == 0) {
+        try {
+          verify_run_file(path);
+        } catch (const std::exception& check) {
+          std::fprintf(stderr, "dem (writer): %s does not read back: %s\n", path.c_str(), check.what());
+          std::_Exit(1);
+        }
+        std::_Exit(0);
+      }
+      int status = 0;
+      if (checker < 0 || ::waitpid(checker, &status, 0) != checker)
+        problem = "it could not be checked";
+      else if (WIFSIGNALED(status))
+        problem = "reading it back crashed HDF5 (signal " + std::to_string(WTERMSIG(status)) + ")";
+      else if (WEXITSTATUS(status) != 0)
+        problem = "it does not read back";
+      if (!problem.empty()) {
         std::error_code ec;
         std::filesystem::rename(path, path + ".damaged", ec);
-        error += "; the file does not read back (" + std::string(check.what()) + ") and was renamed to " + path +
-                 ".damaged";
+        error += "; the failed write left the file damaged (" + problem + "): it was renamed to " + path + ".damaged";
+      } else {
+        error += "; the file was read back whole: it holds the run up to its last good flush";
       }
     }
     send_error();

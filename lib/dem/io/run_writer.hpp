@@ -74,6 +74,10 @@ struct RunFile {
 // Reads a run file for resuming. Throws std::runtime_error naming the path and the problem
 // (not an HDF5 file, not a dem file, damaged, inconsistent with its checkpoint).
 RunFile read_run_file(const std::string& path);
+// read_run_file, every /series and /events dataset readable and of one length, and every
+// snapshot readable. Throws std::runtime_error otherwise (the writer's check after a failed
+// write; HDF5 may also crash on a damaged file, so the writer runs it in a child process).
+void verify_run_file(const std::string& path);
 
 class RunWriter {
  public:
