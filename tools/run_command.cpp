@@ -119,6 +119,16 @@ int run_command(const RunRequest& request) {
   std::string output_path;
   std::optional<ResumePoint> resume_point;
   const std::string display = resuming ? request.resume_path : request.scene_path;
+  std::unique_ptr<WriterProcess> writer;
+  auto start_writer = [&] {  // before the System exists (see WriterProcess())
+    try {
+      writer = std::make_unique<WriterProcess>();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
+      return false;
+    }
+    return true;
+  };
   try {
     if (resuming) {
       output_path = request.resume_path;
@@ -143,6 +153,7 @@ int run_command(const RunRequest& request) {
         return 2;
       }
       scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);
+      if (!start_writer()) return 1;
       system = std::make_unique<System>(scene);
       integrator = make_integrator(scene, *system);
       ResumePoint at;
@@ -182,6 +193,7 @@ int run_command(const RunRequest& request) {
       resume_point = at;
     } else {
       scene = load_scene_file(request.scene_path, request.overrides);
+      if (!start_writer()) return 1;
       system = std::make_unique<System>(scene);
       integrator = make_integrator(scene, *system);
       output_path = request.output_path.empty() ? default_output_path(request.scene_path) : request.output_path;
@@ -194,12 +206,11 @@ int run_command(const RunRequest& request) {
     return 2;
   }
 
-  std::unique_ptr<WriterProcess> writer;
   try {
     if (resume_point)
-      writer = std::make_unique<WriterProcess>(output_path, sample_columns(), *resume_point);
+      writer->resume(output_path, sample_columns(), *resume_point);
     else
-      writer = std::make_unique<WriterProcess>(output_path, metadata_of(scene, *system, *integrator), sample_columns());
+      writer->create(output_path, metadata_of(scene, *system, *integrator), sample_columns());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
     return 1;

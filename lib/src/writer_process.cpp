@@ -276,6 +276,8 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
     }
     try {
       In in(payload);
+      if (!writer && type != msg::create && type != msg::resume)
+        throw std::logic_error("writer: no file is open");
       switch (type) {
         case msg::create: {
           path = in.get_string();
@@ -382,38 +384,10 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
 // ---------------------------------------------------------------------------------------
 // The simulation's side.
 
-WriterProcess::WriterProcess(const std::string& path, const RunMetadata& m, const std::vector<SeriesColumn>& columns)
-    : path_(path) {
-  Out out(msg::create);
-  out.put_string(path);
-  out.put_string(m.scene_toml);
-  out.put_string(m.version);
-  out.put(m.n_particles);
-  out.put(m.n0);
-  out.put(m.d_m);
-  out.put(m.phi);
-  out.put(m.amplitude_m);
-  out.put(m.frequency_hz);
-  out.put_string(m.integrator);
-  out.put(m.dt_s);
-  put_columns(out, columns);
-  start(out.take());
-}
-
-WriterProcess::WriterProcess(const std::string& path, const std::vector<SeriesColumn>& columns, const ResumePoint& at)
-    : path_(path) {
-  Out out(msg::resume);
-  out.put_string(path);
-  put_columns(out, columns);
-  out.put(std::uint64_t{at.samples});
-  out.put(std::uint64_t{at.events});
-  out.put(std::uint64_t{at.snapshots});
-  out.put(static_cast<std::uint8_t>(at.scene_toml.has_value()));
-  if (at.scene_toml) out.put_string(*at.scene_toml);
-  start(out.take());
-}
-
-void WriterProcess::start(const std::vector<std::uint8_t>& open_message) {
+// The writer is forked before the simulation allocates its state: the child shares the
+// parent's pages copy-on-write, so whatever the parent owns at the fork stays alive in the
+// child for the run (as the parent modifies it, the pages are duplicated).
+WriterProcess::WriterProcess() {
   int sv[2];
   if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0)
     throw WriterError("cannot start the writer process: socketpair: " + std::string(std::strerror(errno)), false);
@@ -432,6 +406,41 @@ void WriterProcess::start(const std::vector<std::uint8_t>& open_message) {
   ::close(sv[1]);
   pid_ = pid;
   socket_ = sv[0];
+}
+
+void WriterProcess::create(const std::string& path, const RunMetadata& m, const std::vector<SeriesColumn>& columns) {
+  path_ = path;
+  Out out(msg::create);
+  out.put_string(path);
+  out.put_string(m.scene_toml);
+  out.put_string(m.version);
+  out.put(m.n_particles);
+  out.put(m.n0);
+  out.put(m.d_m);
+  out.put(m.phi);
+  out.put(m.amplitude_m);
+  out.put(m.frequency_hz);
+  out.put_string(m.integrator);
+  out.put(m.dt_s);
+  put_columns(out, columns);
+  open(out.take());
+}
+
+void WriterProcess::resume(const std::string& path, const std::vector<SeriesColumn>& columns, const ResumePoint& at) {
+  path_ = path;
+  Out out(msg::resume);
+  out.put_string(path);
+  put_columns(out, columns);
+  out.put(std::uint64_t{at.samples});
+  out.put(std::uint64_t{at.events});
+  out.put(std::uint64_t{at.snapshots});
+  out.put(static_cast<std::uint8_t>(at.scene_toml.has_value()));
+  if (at.scene_toml) out.put_string(*at.scene_toml);
+  open(out.take());
+}
+
+void WriterProcess::open(const std::vector<std::uint8_t>& open_message) {
+  if (opened_) throw std::logic_error("WriterProcess: the file is open already: " + path_);
   send(open_message);
   try {
     wait_for_reply();
@@ -439,10 +448,11 @@ void WriterProcess::start(const std::vector<std::uint8_t>& open_message) {
     reap();
     throw;
   }
+  opened_ = true;
 }
 
 WriterProcess::~WriterProcess() {
-  if (!ended_) {
+  if (!ended_ && opened_) {
     try {
       close();
     } catch (...) {

@@ -40,12 +40,15 @@ class WriterError : public std::runtime_error {
 
 class WriterProcess {
  public:
-  // Start the writer and have it create the file (RunWriter's constructor), or reopen it
-  // for a resumed run. Return once the file is open; throw WriterError with the writer's
-  // message if it could not be opened.
-  WriterProcess(const std::string& path, const RunMetadata& meta, const std::vector<SeriesColumn>& columns);
-  WriterProcess(const std::string& path, const std::vector<SeriesColumn>& columns, const ResumePoint& at);
-  // close() unless finished or closed; never throws.
+  // Starts the writer process (fork), with no file yet. Start it before allocating the
+  // simulation: the child keeps the parent's pages of the moment alive (copy-on-write).
+  WriterProcess();
+  // Have the writer create the file (RunWriter's constructor), or reopen it for a resumed
+  // run. Return once the file is open; throw WriterError with the writer's message if it
+  // could not be opened.
+  void create(const std::string& path, const RunMetadata& meta, const std::vector<SeriesColumn>& columns);
+  void resume(const std::string& path, const std::vector<SeriesColumn>& columns, const ResumePoint& at);
+  // close() if a file is open and not finished or closed; ends the writer; never throws.
   ~WriterProcess();
   WriterProcess(const WriterProcess&) = delete;
   WriterProcess& operator=(const WriterProcess&) = delete;
@@ -69,7 +72,7 @@ class WriterProcess {
   const std::string& path() const { return path_; }
 
  private:
-  void start(const std::vector<std::uint8_t>& open_message);
+  void open(const std::vector<std::uint8_t>& open_message);
   void send(const std::vector<std::uint8_t>& message);
   void check_replies();                   // non-blocking: throws a reported error
   void wait_for_reply();                  // blocking: returns on "done", throws on an error
@@ -81,6 +84,7 @@ class WriterProcess {
   pid_t pid_ = -1;
   int socket_ = -1;
   bool ended_ = false;
+  bool opened_ = false;
   std::string error_;       // the writer's first error, once reported
   bool out_of_space_ = false;
 };
