@@ -112,6 +112,9 @@ Finished collect(const Launched& l) {
   }
   ::close(l.output);
   REQUIRE(::waitpid(l.pid, &f.raw, 0) == l.pid);
+  // The writer's output is in the pipe too: a sanitizer report from either process fails.
+  CHECK_MESSAGE(f.output.find("runtime error:") == std::string::npos, f.output);
+  CHECK_MESSAGE(f.output.find("Sanitizer") == std::string::npos, f.output);
   return f;
 }
 
@@ -343,10 +346,10 @@ double attribute_of(const fs::path& path, const char* name) {
 }
 
 #ifdef DEM_TEST_SHORT
-constexpr int kKillTrials = 8;           // under the sanitizers: 12 kills
+constexpr int kKillTrials = 20;          // under the sanitizers: shorter runs, 20 to 30 kills
 const char* const kKillPeriods = "0.01";
 #else
-constexpr int kKillTrials = 24;          // 36 kills
+constexpr int kKillTrials = 24;          // 30 to 40 kills
 const char* const kKillPeriods = "0.05";
 #endif
 
@@ -469,7 +472,11 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
       f = collect(l);
       if (f.killed_by(SIGKILL)) {
         ++kills;
-        check_incomplete_file(read_content(out));
+        const FileContent second = read_content(out);
+        if (second.opened && second.complete == 1)
+          ++complete_after_kill;  // killed after its last call; checked against the reference below
+        else
+          check_incomplete_file(second);
       }
       ++resumes;
     }
@@ -491,7 +498,7 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
                 << " launches finished before their kill; reference runs "
                 << wall["fixed"] << " / " << wall["multirate"] << " / " << wall["hybrid"] << " s; "
                 << seconds_since(t_start) << " s in all");
-  CHECK(kills >= 20 * kKillTrials / 24);
+  CHECK(kills >= 20);
   CHECK(identical == kKillTrials);
 }
 

@@ -149,7 +149,9 @@ int run_command(const RunRequest& request) {
       try {
         file = read_run_file(output_path);
       } catch (const std::exception& e) {
-        std::fprintf(stderr, "dem: cannot resume %s: %s\n", output_path.c_str(), e.what());
+        const bool locked = std::string(e.what()).find("unable to lock file") != std::string::npos;
+        std::fprintf(stderr, "dem: cannot resume %s: %s%s\n", output_path.c_str(), e.what(),
+                     locked ? " (is a dem run still writing it?)" : "");
         return 2;
       }
       scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);

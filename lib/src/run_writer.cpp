@@ -7,7 +7,11 @@
 // which flushes after every sample) ends with H5Fflush. A process killed between calls
 // leaves the file exactly as it was after the last flush. A kill during a flush (about
 // 50 us per sample for ten columns) can still leave series of unequal length or, rarely,
-// an unreadable file; HDF5 1.10 offers no atomic commit short of SWMR.
+// an unreadable file; HDF5 1.10 offers no atomic commit short of SWMR. So `dem run` does
+// not use this class in the simulation process but in a writer process that outlives it
+// (writer_process.hpp; docs/reliability.md). A write that fails inside HDF5 (ENOSPC) is
+// just as dangerous, hence the space check before every write that grows the file
+// (Impl::require_space).
 //
 // Strings (the scene text, units, descriptions) are variable-length UTF-8: the text lives
 // in the global heap, so even a scene of hundreds of kB fits the 64 kB limit of an object
@@ -918,11 +922,10 @@ void RunWriter::finish() {
 
 RunFile read_run_file(const std::string& path) {
   silence_hdf5_errors();
+  if (!std::filesystem::exists(path)) throw std::runtime_error(path + ": no such file");
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
-  if (is_hdf5 <= 0) {
-    H5Eclear2(H5E_DEFAULT);
-    throw std::runtime_error(path + ": " + (std::filesystem::exists(path) ? "not an HDF5 file" : "no such file"));
-  }
+  if (is_hdf5 < 0) fail(path, "H5Fis_hdf5");  // e.g. locked: a writer still has it open
+  if (is_hdf5 == 0) throw std::runtime_error(path + ": not an HDF5 file");
   Hid file = make(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, path, "H5Fopen (read)");
   Hid root = make(H5Gopen2(file.get(), "/", H5P_DEFAULT), H5Gclose, path, "H5Gopen2(/)");
   RunFile f;
