@@ -685,7 +685,7 @@ const Schema& scene_schema() {
                             {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
       {"run", table({{"periods", leaf()}, {"time", leaf()}})},
-      {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}})},
+      {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}, {"checkpoint_interval", leaf()}})},
   });
   return schema;
 }
@@ -1680,6 +1680,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
                                 num(s.end_time_s), snapshots, kMaxSnapshots));
       }
     }
+    s.checkpoint_interval_s =
+        positive(output, "checkpoint_interval",
+                 number_or(output, "checkpoint_interval", "s", 100.0 * s.series_interval_s), "interval in s");
   }
   return out;
 }
