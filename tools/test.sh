@@ -1,21 +1,26 @@
 #!/usr/bin/env bash
 # The test suite on a fresh machine: install what is missing, build and run every test
 # through ctest, twice: a Release build (build/) and a Debug build with AddressSanitizer and
-# UndefinedBehaviorSanitizer (build-sanitize/). Warnings are errors in both.
+# UndefinedBehaviorSanitizer (build-sanitize/). Warnings are errors in both. Then a short
+# run of the scene-loader fuzzer (tools/fuzz.sh, clang + libFuzzer, build-fuzz/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tools/setup.sh
 dem_install_dependencies
 # Release (warnings as errors), then Debug with AddressSanitizer and UndefinedBehaviorSanitizer.
-# --release or --sanitize runs only one of them.
+# --release, --sanitize or --fuzz runs only one of them. DEM_CI_FUZZ_SECONDS sets the fuzz
+# run's length (default 60 s; tools/fuzz.sh alone runs 600 s).
 mode=${1:-all}
-case "$mode" in all|--release|--sanitize) ;; *) echo "usage: tools/test.sh [--release|--sanitize]" >&2; exit 2 ;; esac
-if [ "$mode" != --sanitize ]; then
+case "$mode" in all|--release|--sanitize|--fuzz) ;; *) echo "usage: tools/test.sh [--release|--sanitize|--fuzz]" >&2; exit 2 ;; esac
+if [ "$mode" = all ] || [ "$mode" = --release ]; then
   dem_build build Release -DDEM_WERROR=ON
   ctest --test-dir build --output-on-failure --parallel "$(nproc)"
 fi
-if [ "$mode" != --release ]; then
+if [ "$mode" = all ] || [ "$mode" = --sanitize ]; then
   dem_build build-sanitize Debug -DDEM_SANITIZE=ON -DDEM_WERROR=ON
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-sanitize --output-on-failure --parallel "$(nproc)"
+fi
+if [ "$mode" = all ] || [ "$mode" = --fuzz ]; then
+  bash tools/fuzz.sh "${DEM_CI_FUZZ_SECONDS:-60}"
 fi
