@@ -81,6 +81,7 @@ Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = R
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
+    ::setpgid(0, 0);  // dem leads a process group of its own, as a shell's job does
     ::dup2(fds[1], STDOUT_FILENO);
     ::dup2(fds[1], STDERR_FILENO);
     ::close(fds[0]);
@@ -97,6 +98,7 @@ Launched launch(const std::vector<std::string>& args, rlim_t file_size_limit = R
     ::execv(exe.c_str(), argv.data());
     std::_Exit(127);
   }
+  ::setpgid(pid, pid);  // also here, as a shell does, so that a kill of the group cannot come first
   ::close(fds[1]);
   return {pid, fds[0]};
 }
@@ -430,7 +432,7 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
   }
   std::mt19937 random(20261213u);
   int kills = 0, no_file = 0, finished_first = 0, resumes = 0, identical = 0, attempts = 0, from_checkpoint = 0,
-      complete_after_kill = 0;
+      complete_after_kill = 0, group_kills = 0;
   const auto t_start = std::chrono::steady_clock::now();
   for (int trial = 0; trial < kKillTrials && attempts < 4 * kKillTrials; ++attempts) {
     const std::string kind = kinds[static_cast<std::size_t>(trial) % kinds.size()];
@@ -439,15 +441,19 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
     const fs::path out = scratch_file("killed_" + std::to_string(trial) + ".h5");
     std::uniform_real_distribution<double> moment(0.0, wall[kind]);
     // The first kill, at a random moment of the run.
+    // Half the first kills go to dem's process group (`kill -9 -PGID` of the job): the
+    // writer is in a group of its own, so they must leave the same whole files.
     Launched l = launch(with_out(scene(kind), out));
+    const bool whole_group = trial % 4 >= 2;
     std::this_thread::sleep_for(std::chrono::duration<double>(moment(random)));
-    ::kill(l.pid, SIGKILL);
+    ::kill(whole_group ? -l.pid : l.pid, SIGKILL);
     Finished f = collect(l);
     if (!f.killed_by(SIGKILL)) {  // it had finished: not a kill
       ++finished_first;
       continue;
     }
     ++kills;
+    group_kills += whole_group;
     if (!fs::exists(out)) {  // killed before the writer created the file: nothing to check
       ++no_file;
       continue;
@@ -491,7 +497,7 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
     identical += c.data == reference[kind].data;
     ++trial;
   }
-  MESSAGE(kills << " SIGKILLs (" << no_file << " before the file existed, " << from_checkpoint
+  MESSAGE(kills << " SIGKILLs (" << group_kills << " of them to the process group, " << no_file << " before the file existed, " << from_checkpoint
                 << " files with a checkpoint, " << complete_after_kill
                 << " killed after their last call: complete and identical), " << resumes << " resumes, " << identical
                 << " resumed runs identical to the uninterrupted one; " << finished_first

@@ -9,10 +9,14 @@ process (every /series, /events, snapshot and checkpoint dataset, whole), so tha
 crash counts as a damaged file instead of ending the experiment.
 
     /usr/bin/python3 tools/kill_experiment.py build/tools/dem 300            # kill dem (the simulation)
-    /usr/bin/python3 tools/kill_experiment.py build/tools/dem 300 --group    # kill its whole process group
+    /usr/bin/python3 tools/kill_experiment.py build/tools/dem 300 --group    # kill its process group
+    /usr/bin/python3 tools/kill_experiment.py build/tools/dem 300 --writer   # kill the writer too
 
-With --group the writer process dies too. The script reads dem's output to its end before
-checking the file, which also waits for the writer to finish (it holds the pipe).
+The writer process is in a process group of its own, so --group (what `kill -9 -PGID` of
+the job does) reaches only the simulation; --writer kills the simulation and its writer at
+once (what a kill of a whole cgroup or the machine going down does). The script reads dem's
+output to its end before checking the file, which also waits for the writer to finish (it
+holds the pipe).
 """
 import argparse
 import collections
@@ -58,11 +62,22 @@ except Exception as e:
 """
 
 
+def writer_pids(pid):
+    """The children of dem (its writer), from /proc."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("dem")
     parser.add_argument("kills", type=int)
-    parser.add_argument("--group", action="store_true", help="kill the whole process group (the writer too)")
+    who = parser.add_mutually_exclusive_group()
+    who.add_argument("--group", action="store_true", help="kill dem's process group (kill -9 -PGID)")
+    who.add_argument("--writer", action="store_true", help="kill dem and its writer process at once")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     random.seed(args.seed)
@@ -80,6 +95,11 @@ def main():
             time.sleep(random.uniform(0.1, 0.6))
             if args.group:
                 os.killpg(p.pid, signal.SIGKILL)
+            elif args.writer:
+                children = writer_pids(p.pid)
+                p.send_signal(signal.SIGKILL)
+                for pid in children:
+                    os.kill(pid, signal.SIGKILL)
             else:
                 p.send_signal(signal.SIGKILL)
             p.communicate()

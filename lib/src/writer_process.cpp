@@ -213,8 +213,10 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
 // The child.
 
 [[noreturn]] void writer_main(int fd) {
-  // The writer outlives the simulation's signals: it stops when the stream ends.
-  for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGPIPE, SIGXFSZ}) std::signal(sig, SIG_IGN);
+  // The writer outlives the simulation's signals: it stops when the stream ends. SIGTTOU:
+  // in its own process group it is a background job, and a last message on the terminal
+  // must not stop it (`stty tostop`).
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGPIPE, SIGXFSZ, SIGTTOU}) std::signal(sig, SIG_IGN);
   std::unique_ptr<RunWriter> writer;
   std::string path;
   std::string error;  // set once a call failed: then the writer only answers
@@ -401,6 +403,10 @@ WriterProcess::WriterProcess() {
   }
   if (pid == 0) {
     ::close(sv[0]);
+    // Its own process group: `kill -9 -PGID` of the job (a shell's kill of the job, a
+    // terminal hang-up) reaches only the simulation; the writer then sees the stream end
+    // and closes the file. A kill of every process in a cgroup still reaches it.
+    ::setpgid(0, 0);
     writer_main(sv[1]);
   }
   ::close(sv[1]);
