@@ -7,6 +7,7 @@ add_library(dem_lib
   src/scene_loader.cpp
   src/run_writer.cpp
   src/writer_process.cpp
+  src/breakage_rate.cpp
 )
 add_library(dem::lib ALIAS dem_lib)
 target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
