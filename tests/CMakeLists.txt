@@ -61,6 +61,19 @@ add_test(NAME paper_scene_short_run_h5py
 add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)
 
+# `dem study breakage` end to end on two phi values, the fits checked against numpy
+# (tests/check_breakage_study.py). --fit-from 0: the window includes the first shock, so
+# that k_d is not 0 and the comparison has something to compare.
+set(DEM_BREAKAGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/breakage_study)
+add_test(NAME study_breakage_short
+         COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --phi 10,30 --periods 0.02
+                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR}
+                 --plot ${PROJECT_SOURCE_DIR}/tools/plot_breakage.py)
+set_tests_properties(study_breakage_short PROPERTIES FIXTURES_SETUP breakage_study)
+add_test(NAME study_breakage_short_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR} 0 33 0.02)
+set_tests_properties(study_breakage_short_check PROPERTIES FIXTURES_REQUIRED breakage_study)
+
 # The validation scenes of data/scenes/ run through `dem run`, their files checked with h5py.
 foreach(case binary_collision jkr_head_on wall_bounce)
   set(out ${CMAKE_CURRENT_BINARY_DIR}/${case}.h5)

@@ -76,6 +76,17 @@ TEST_CASE("fit_breakage_rate recovers k_d of an exponential and keeps to its win
   CHECK(open.k_d == doctest::Approx(k_d).epsilon(1e-12));
 }
 
+TEST_CASE("fit_breakage_rate: a cluster that does not change has k_d = 0 exactly") {
+  // 8/33 throughout: a mean of ln(8/33) could leave a slope of round-off size.
+  const BreakageFit flat = fit_breakage_rate({0.0, 0.02, 0.03, 0.04, 0.05}, std::vector<double>(5, 8.0 / 33.0), {});
+  REQUIRE(flat.valid);
+  CHECK(flat.constant);
+  CHECK(flat.k_d == 0.0);
+  CHECK(flat.k_d_stderr == 0.0);
+  CHECK(flat.points == 4);
+  CHECK(std::isnan(flat.r_squared));
+}
+
 TEST_CASE("fit_breakage_rate: too few samples give no fit, bad samples are refused") {
   BreakageFitOptions options;
   const BreakageFit none = fit_breakage_rate({0.0, 0.01}, {1.0, 0.5}, options);

@@ -178,3 +178,23 @@ TEST_CASE("an unwritable output path is a runtime failure (exit 1) and leaves no
   CHECK(r.output.find("/nonexistent_dir/x.h5") != std::string::npos);
   CHECK_FALSE(fs::exists("/nonexistent_dir/x.h5"));
 }
+
+TEST_CASE("dem study breakage refuses a bad phi or option before running anything (exit 2, no report)") {
+  const fs::path scene = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path dir = scratch_dir() / "breakage_refused";
+  fs::remove_all(dir);
+  // The bad value is the last of the list: it must be found before the first run.
+  const Result bad_phi = run("study breakage --scene " + quote(scene.string()) + " --phi 5,-1 --periods 0.01 --plot '' --out-dir " +
+                             quote(dir.string()));
+  CAPTURE(bad_phi.output);
+  CHECK(bad_phi.status == 2);
+  CHECK(bad_phi.output.find("vibration.phi") != std::string::npos);
+  CHECK(bad_phi.output.find("phi 5:") == std::string::npos);  // no run was started
+  CHECK_FALSE(fs::exists(dir / "breakage.md"));
+  const Result bad_key = run("study breakage --scene " + quote(scene.string()) + " --set vibration.phii=3 --plot '' --out-dir " +
+                             quote(dir.string()));
+  CHECK(bad_key.status == 2);
+  CHECK(bad_key.output.find("did you mean `vibration.phi`") != std::string::npos);
+  CHECK(run("study breakage --periods 0 --plot '' --out-dir " + quote(dir.string())).status == 2);
+  CHECK_FALSE(fs::exists(dir / "breakage.md"));
+}

@@ -3,6 +3,7 @@ add_library(dem_app
   run_command.cpp
   bench_command.cpp
   study_command.cpp
+  breakage_study.cpp
   reference_problems.cpp
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -35,4 +35,16 @@ struct StudyRequest {
 };
 int study_command(const StudyRequest& request);
 
+struct BreakageStudyRequest {
+  std::string scene_path = "data/scenes/paper.toml";
+  std::vector<std::string> overrides;  // --set key=value, applied to every run
+  std::vector<double> phi = {1, 2, 5, 10, 17, 25, 35, 50};
+  double periods = 0.1;                // each run's length, in periods of the wall
+  double sample_t_star = 0.002;        // sampling interval, in periods
+  double fit_from_t_star = 0.02;       // start of the fit window (the paper's)
+  std::string report_dir = "docs";
+  std::string plot_script = "tools/plot_breakage.py";  // empty: no plot
+};
+int breakage_study_command(const BreakageStudyRequest& request);
+
 }  // namespace dem

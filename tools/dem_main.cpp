@@ -33,12 +33,24 @@ int main(int argc, char** argv) {
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
 
   dem::StudyRequest study;
-  CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md)");
+  CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");
   CLI::App* wp_cmd = study_cmd->add_subcommand("work-precision", "Error against wall time for every integrator");
   study_cmd->require_subcommand(1);
   wp_cmd->add_option("--scene", study.scene_path, "The paper's scene")->capture_default_str();
   wp_cmd->add_option("--docs", study.docs_dir, "Where to write the report")->capture_default_str();
   wp_cmd->add_flag("--quick", study.quick, "Fixed ladder down to t_c/800 only");
+  dem::BreakageStudyRequest breakage;
+  CLI::App* breakage_cmd = study_cmd->add_subcommand(
+      "breakage", "Sweep phi, fit the first-order breakage rate k_d and ln k_d against phi (docs/breakage.md)");
+  breakage_cmd->add_option("--scene", breakage.scene_path, "The scene (the paper's)")->capture_default_str();
+  breakage_cmd->add_option("--phi", breakage.phi, "Energy ratios to run")->delimiter(',')->capture_default_str();
+  breakage_cmd->add_option("--periods", breakage.periods, "Length of each run, in periods")->capture_default_str();
+  breakage_cmd->add_option("--sample", breakage.sample_t_star, "Sampling interval, in periods")->capture_default_str();
+  breakage_cmd->add_option("--fit-from", breakage.fit_from_t_star, "Start of the fit window, t*")->capture_default_str();
+  breakage_cmd->add_option("--set", breakage.overrides, "Override a scene key in every run (repeatable)")
+      ->type_name("KEY=VALUE");
+  breakage_cmd->add_option("--out-dir", breakage.report_dir, "Where to write the report")->capture_default_str();
+  breakage_cmd->add_option("--plot", breakage.plot_script, "Plot script (empty: no plot)")->capture_default_str();
 
   try {
     app.parse(argc, argv);
@@ -55,6 +67,7 @@ int main(int argc, char** argv) {
     run.progress = !quiet;
     return dem::run_command(run);
   }
+  if (*breakage_cmd) return dem::breakage_study_command(breakage);
   if (*study_cmd) return dem::study_command(study);
   bench.large_bed = !small_only;
   return dem::bench_command(bench);

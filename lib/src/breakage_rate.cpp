@@ -52,7 +52,8 @@ BreakageFit fit_breakage_rate(const std::vector<double>& t_star, const std::vect
     if (!(fraction[i] > 0.0) || !std::isfinite(fraction[i]))
       throw std::invalid_argument("fit_breakage_rate: N/N0 must be positive and finite");
     if (i > 0 && !(t_star[i] > t_star[i - 1])) throw std::invalid_argument("fit_breakage_rate: t* must increase");
-    if (t_star[i] < options.fit_from_t_star) continue;
+    // (1 - 1e-9): a sample meant to fall on the window's start may sit an ulp below it.
+    if (t_star[i] < options.fit_from_t_star * (1.0 - 1e-9)) continue;
     x.push_back(t_star[i]);
     y.push_back(std::log(fraction[i]));
     if (fraction[i] <= options.broken_fraction) {
@@ -66,14 +67,21 @@ BreakageFit fit_breakage_rate(const std::vector<double>& t_star, const std::vect
                            : "only " + std::to_string(x.size()) + " samples in the fit window";
     return fit;
   }
-  const LineFit line = fit_line(x, y);
   fit.valid = true;
+  fit.t_star_first = x.front();
+  fit.t_star_last = x.back();
+  if (std::all_of(y.begin(), y.end(), [&](double v) { return v == y.front(); })) {
+    // No breakage in the window: the slope is 0, not the round-off of a mean.
+    fit.constant = true;
+    fit.intercept = y.front();
+    fit.r_squared = std::numeric_limits<double>::quiet_NaN();
+    return fit;
+  }
+  const LineFit line = fit_line(x, y);
   fit.k_d = -line.slope;
   fit.k_d_stderr = line.slope_stderr;
   fit.intercept = line.intercept;
   fit.r_squared = line.r_squared;
-  fit.t_star_first = x.front();
-  fit.t_star_last = x.back();
   return fit;
 }
 

@@ -45,6 +45,7 @@ struct BreakageFit {
   double t_star_last = 0.0;
   std::size_t points = 0;
   bool reached_broken = false; // the window ended at the broken floor, not at the run's end
+  bool constant = false;       // N did not change in the window: k_d = 0 exactly, R^2 NaN
 };
 
 // fraction: N/N0 at each t_star (increasing times). Samples with N/N0 <= 0 are refused
