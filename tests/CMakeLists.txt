@@ -67,9 +67,18 @@ set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PRO
 set(DEM_BREAKAGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/breakage_study)
 add_test(NAME study_breakage_short
          COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --phi 10,30 --periods 0.02
-                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR}
+                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR} --jobs 2
                  --plot ${PROJECT_SOURCE_DIR}/tools/plot_breakage.py)
-set_tests_properties(study_breakage_short PROPERTIES FIXTURES_SETUP breakage_study)
+# The same, one run at a time: the threads share nothing, so the files are identical.
+add_test(NAME study_breakage_serial
+         COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --phi 10,30 --periods 0.02
+                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --plot "")
+set_tests_properties(study_breakage_short study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study)
+foreach(file breakage_series.csv breakage_fits.csv breakage_events.csv)
+  add_test(NAME study_breakage_threads_${file}
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${DEM_BREAKAGE_DIR}/${file} ${DEM_BREAKAGE_DIR}_serial/${file})
+  set_tests_properties(study_breakage_threads_${file} PROPERTIES FIXTURES_REQUIRED breakage_study)
+endforeach()
 add_test(NAME study_breakage_short_check
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR} 0 33 0.02)
 set_tests_properties(study_breakage_short_check PROPERTIES FIXTURES_REQUIRED breakage_study)

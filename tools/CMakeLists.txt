@@ -1,4 +1,4 @@
-# dem_app: the subcommands (run, bench), a library so tests can call them in-process.
+# dem_app: the subcommands (run, bench, study), a library so tests can call them in-process.
 add_library(dem_app
   run_command.cpp
   bench_command.cpp
@@ -7,7 +7,8 @@ add_library(dem_app
   reference_problems.cpp
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt dem_compile_options)
+find_package(Threads REQUIRED)
+target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt Threads::Threads dem_compile_options)
 target_compile_definitions(dem_app PRIVATE DEM_VERSION="${PROJECT_VERSION}")
 
 add_executable(dem dem_main.cpp)

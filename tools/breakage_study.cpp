@@ -8,6 +8,8 @@
 //   breakage_series.csv    phi, t*, N/N0 by bonds and by contacts, KE / (4 pi d^2 gamma), COM / d
 //   breakage_events.csv    phi, t, t*, i, j, kind (formed | ruptured), overlap, normal velocity
 //   breakage.png           (tools/plot_breakage.py) the paper's Figs. 2, 6 and 7
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,8 +17,10 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <fstream>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <unistd.h>
 #include <utility>
 #include <vector>
@@ -198,26 +202,48 @@ int breakage_study_command(const BreakageStudyRequest& request) {
     std::fprintf(stderr, "dem study breakage: cannot use %s as the report folder\n", request.report_dir.c_str());
     return 1;
   }
-  const bool show_progress = ::isatty(STDERR_FILENO) != 0;
-  std::vector<PhiRun> runs;
+  const unsigned jobs = std::max(1u, std::min<unsigned>(request.jobs, static_cast<unsigned>(request.phi.size())));
+  // One progress line is readable; several runs at once print a line each as they end.
+  const bool show_progress = jobs == 1 && ::isatty(STDERR_FILENO) != 0;
   try {
     // Every phi is checked before the first run: a typo in the last one must not cost the others.
     for (double phi : request.phi) load_scene_file(request.scene_path, with_phi(request, phi));
-    for (double phi : request.phi) {
-      runs.push_back(run_phi(request, phi, show_progress));
-      const PhiRun& r = runs.back();
+  } catch (const SceneError& e) {
+    std::fprintf(stderr, "dem: %s\n", e.what());
+    return 2;
+  }
+  // The runs share nothing (no global state): `jobs` threads take the values of phi in turn.
+  std::vector<PhiRun> runs(request.phi.size());
+  std::vector<std::string> failures(request.phi.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex print;
+  auto worker = [&] {
+    for (std::size_t k = next++; k < request.phi.size(); k = next++) {
+      try {
+        runs[k] = run_phi(request, request.phi[k], show_progress);
+      } catch (const std::exception& e) {  // NumericalError, or a SceneError of System
+        failures[k] = e.what();
+        const std::lock_guard<std::mutex> lock(print);
+        std::fprintf(stderr, "dem study breakage: phi %g: %s\n", request.phi[k], e.what());
+        continue;
+      }
+      const PhiRun& r = runs[k];
+      const std::lock_guard<std::mutex> lock(print);
       std::printf("phi %g: %zu bond events, N/N0 at end %.3f (bonds) %.3f (contacts); k_d %s (bonds), %s (contacts); %.1f s\n",
                   r.phi, r.events.size(), r.series.back().bonds, r.series.back().contacts, describe(r.by_bonds).c_str(),
                   describe(r.by_contacts).c_str(), r.seconds);
       std::fflush(stdout);
     }
-  } catch (const SceneError& e) {
-    std::fprintf(stderr, "dem: %s\n", e.what());
-    return 2;
-  } catch (const NumericalError& e) {
-    std::fprintf(stderr, "dem study breakage: phi %g: %s\n", request.phi[runs.size()], e.what());
-    return 1;
-  }
+  };
+  std::vector<std::thread> threads;
+  for (unsigned t = 1; t < jobs; ++t) threads.emplace_back(worker);
+  worker();
+  for (std::thread& t : threads) t.join();
+  for (std::size_t k = 0; k < failures.size(); ++k)
+    if (!failures[k].empty()) {
+      std::fprintf(stderr, "dem study breakage: no report: the run at phi %g failed\n", request.phi[k]);
+      return 1;
+    }
   write_report(request, runs, dir);
   std::printf("against phi, by bonds: %s\n", against_phi(runs, true).c_str());
   std::printf("against phi, by contacts: %s\n", against_phi(runs, false).c_str());

@@ -44,6 +44,7 @@ struct BreakageStudyRequest {
   double fit_from_t_star = 0.02;       // start of the fit window (the paper's)
   std::string report_dir = "docs";
   std::string plot_script = "tools/plot_breakage.py";  // empty: no plot
+  unsigned jobs = 1;                   // runs at once (threads)
 };
 int breakage_study_command(const BreakageStudyRequest& request);
 

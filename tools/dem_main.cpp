@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
       ->type_name("KEY=VALUE");
   breakage_cmd->add_option("--out-dir", breakage.report_dir, "Where to write the report")->capture_default_str();
   breakage_cmd->add_option("--plot", breakage.plot_script, "Plot script (empty: no plot)")->capture_default_str();
+  breakage_cmd->add_option("--jobs,-j", breakage.jobs, "Runs at once, one thread each")->capture_default_str()->check(CLI::Range(1u, 1024u));
 
   try {
     app.parse(argc, argv);
