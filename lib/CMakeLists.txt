@@ -8,6 +8,7 @@ add_library(dem_lib
   src/run_writer.cpp
   src/writer_process.cpp
   src/breakage_rate.cpp
+  src/initial_state.cpp
 )
 add_library(dem::lib ALIAS dem_lib)
 target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -148,6 +148,7 @@ class System {
   void load_state(const StateRecord& record, std::span<const graph::BondEvent> event_log);
 
  private:
+  void record_initial_bonds(const Scene& scene);
   void rebuild_neighbors();
   [[noreturn]] void report_overlap(std::uint32_t i, std::uint32_t j, double overlap, double contact_distance) const;
 

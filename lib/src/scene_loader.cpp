@@ -6,6 +6,7 @@
 // every value into a Scene while writing each default into the tree, and finally
 // serialize the tree (in schema order) as the resolved scene.
 #include "dem/scene/scene_loader.hpp"
+#include "dem/scene/initial_state.hpp"
 
 #include "dem/random.hpp"
 
@@ -680,7 +681,8 @@ const Schema& scene_schema() {
                     {"jitter", leaf()}, {"speed", leaf()}, {"seed", leaf()}})},
             {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
             {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
-                                      {"prescribed", leaf()}})}})},
+                                      {"prescribed", leaf()}})},
+            {"from_run", leaf()}})},
       {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
                             {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
@@ -1519,6 +1521,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
   if (s.particles.empty()) {
     particles.fail_self("no particles: give [particles.lattice] and/or [[particles.list]] entries");
   }
+  if (auto from = opt_string(particles, "from_run")) {
+    if (from->empty()) particles.fail("from_run", "expected the path of an earlier run's HDF5 file, got an empty string");
+    s.initial_state_path = *from;
+  }
 
   // Diameters of the materials in use.
   double d_min = std::numeric_limits<double>::infinity();
@@ -1876,7 +1882,9 @@ Scene load_scene_text(const std::string& toml_text, const std::string& display_n
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
-  return load_scene_text(read_scene_text(path), path, overrides);
+  Scene scene = load_scene_text(read_scene_text(path), path, overrides);
+  if (scene.initial_state_path) import_initial_state(scene, *scene.initial_state_path);
+  return scene;
 }
 
 }  // namespace dem

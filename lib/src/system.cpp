@@ -152,10 +152,37 @@ System::System(const Scene& scene) : scene_(scene) {
     throw SceneError(scene.source_path, "domain.x_length", e.what());
   }
 
-
+  record_initial_bonds(scene);
   rebuild_neighbors();
   compute_forces();
   initial_energy_j_ = mechanical_energy();
+}
+
+// Bonds carried over from an earlier run (particles.from_run) are formed at t = 0 before the
+// first force evaluation, so that a bond in tension (overlap < 0) stays a bond; the event
+// records the overlap and normal velocity then, as for the pairs found touching.
+void System::record_initial_bonds(const Scene& scene) {
+  if (scene.initial_bonds.empty()) return;
+  if (!bonds_) throw SceneError(scene.source_path, "particles.from_run", "bonds given, but the scene has no cohesive particles");
+  std::vector<std::size_t> index_of(particles_.size());
+  for (std::size_t k = 0; k < particles_.size(); ++k) index_of[particles_.id[k]] = k;
+  for (const Scene::InitialBond& b : scene.initial_bonds) {
+    const std::size_t i = index_of[b.i], j = index_of[b.j];
+    Vec3 r = particles_.position[i] - particles_.position[j];
+    r.x -= scene.x_length_m * std::round(r.x / scene.x_length_m);  // nearest periodic image
+    r.y -= scene.y_length_m * std::round(r.y / scene.y_length_m);
+    const double distance = norm(r);
+    const Vec3 normal = r * (1.0 / distance);
+    graph::BondEvent e;
+    e.time_s = 0.0;
+    e.i = b.i;
+    e.j = b.j;
+    e.kind = graph::BondEventKind::formed;
+    e.overlap_m = particles_.radius[i] + particles_.radius[j] - distance;
+    e.normal_velocity_m_per_s = dot(particles_.velocity[i] - particles_.velocity[j], normal);
+    bonds_->record(e);
+    bonds_->note_overlap(b.i, b.j, b.max_overlap_m);
+  }
 }
 
 System::~System() = default;

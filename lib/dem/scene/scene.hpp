@@ -94,6 +94,15 @@ struct Scene {
   // [particles]: lattice and/or explicit list, expanded; the agglomerate selection has
   // already switched the selected lattice particles to the agglomerate material.
   std::vector<ParticleSpec> particles;
+  // particles.from_run: an earlier run's file (as written in the scene). load_scene_file
+  // then replaces every particle's position and velocity by the file's latest checkpoint
+  // and fills initial_bonds with its JKR bonds (dem/scene/initial_state.hpp).
+  std::optional<std::string> initial_state_path;
+  struct InitialBond {
+    std::uint32_t i = 0, j = 0;   // particle ids, i < j
+    double max_overlap_m = 0.0;   // JKR loading history carried over
+  };
+  std::vector<InitialBond> initial_bonds;  // bonded at t = 0 whatever their overlap
 
   // [integrator]
   IntegratorKind integrator = IntegratorKind::fixed;

@@ -1,0 +1,20 @@
+#pragma once
+// A scene's initial state from an earlier run (the scene key particles.from_run): every
+// particle's position and velocity, and the JKR bonds with their loading history, from the
+// latest checkpoint in that run's HDF5 file. The scene still defines the particles (their
+// number, materials, prescribed flags) and everything else; time restarts at 0. This is how
+// a bed is prepared (poured and settled, the agglomerate formed under cohesion) before it is
+// shaken: docs/scene.md.
+#include <string>
+
+#include "dem/scene/scene.hpp"
+
+namespace dem {
+
+// Replaces scene.particles[id].position_m / velocity_m_per_s by the checkpoint's and fills
+// scene.initial_bonds. Throws SceneError (file: the scene, key: particles.from_run) when the
+// file cannot be read, has no checkpoint, holds another number of particles, places one
+// outside this scene's box, or has a bond between particles that are not both cohesive here.
+void import_initial_state(Scene& scene, const std::string& run_file);
+
+}  // namespace dem

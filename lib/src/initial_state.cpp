@@ -1,0 +1,70 @@
+// The initial state from an earlier run (dem/scene/initial_state.hpp).
+#include "dem/scene/initial_state.hpp"
+
+#include <cmath>
+#include <fmt/format.h>
+#include <vector>
+
+#include "dem/io/run_writer.hpp"
+#include "dem/scene/scene_loader.hpp"
+
+namespace dem {
+
+void import_initial_state(Scene& scene, const std::string& run_file) {
+  auto fail = [&](const std::string& reason) {
+    throw SceneError(scene.source_path, "particles.from_run", fmt::format("{}: {}", run_file, reason));
+  };
+  RunFile file;
+  try {
+    file = read_run_file(run_file);
+  } catch (const std::exception& e) {
+    fail(fmt::format("cannot take the initial state from it: {}", e.what()));
+  }
+  if (!file.checkpoint) fail("the file holds no checkpoint to take the initial state from");
+  const StateRecord& state = file.checkpoint->system;
+  std::vector<std::uint32_t> id;
+  std::vector<Vec3> position, velocity;
+  try {
+    id = state.get<std::vector<std::uint32_t>>("id");
+    position = state.get<std::vector<Vec3>>("position");
+    velocity = state.get<std::vector<Vec3>>("velocity");
+  } catch (const std::exception& e) {
+    fail(e.what());
+  }
+  const std::size_t n = scene.particles.size();
+  if (id.size() != n || position.size() != n || velocity.size() != n)
+    fail(fmt::format("its checkpoint holds {} particles, this scene {}", id.size(), n));
+  std::vector<bool> seen(n, false);
+  const double z_top = scene.top_wall ? scene.top_wall->z_m : INFINITY;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::uint32_t i = id[k];
+    if (i >= n || seen[i]) fail(fmt::format("its checkpoint lists particle id {} twice or out of range", i));
+    seen[i] = true;
+    const Vec3 x = position[k], v = velocity[k];
+    if (!(x.x >= 0.0 && x.x < scene.x_length_m && x.y >= 0.0 && x.y < scene.y_length_m && x.z < z_top) ||
+        !std::isfinite(x.z) || !std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+      fail(fmt::format("particle {} at ({}, {}, {}) m with velocity ({}, {}, {}) m/s does not fit this scene's box "
+                       "(0 <= x < {} m, 0 <= y < {} m, below the top wall)",
+                       i, x.x, x.y, x.z, v.x, v.y, v.z, scene.x_length_m, scene.y_length_m));
+    scene.particles[i].position_m = x;
+    scene.particles[i].velocity_m_per_s = v;
+  }
+  scene.initial_bonds.clear();
+  if (state.has("bond_i")) {
+    const auto& bi = state.get<std::vector<std::uint32_t>>("bond_i");
+    const auto& bj = state.get<std::vector<std::uint32_t>>("bond_j");
+    const auto& max_overlap = state.get<std::vector<double>>("bond_max_overlap");
+    if (bj.size() != bi.size() || max_overlap.size() != bi.size()) fail("its checkpoint's bond arrays differ in length");
+    for (std::size_t k = 0; k < bi.size(); ++k) {
+      const bool cohesive_pair = bi[k] < n && bj[k] < n && bi[k] < bj[k] && scene.jkr &&
+                                 scene.materials[scene.particles[bi[k]].material].cohesive &&
+                                 scene.materials[scene.particles[bj[k]].material].cohesive;
+      if (!cohesive_pair)
+        fail(fmt::format("it has a JKR bond between particles {} and {}, which are not both cohesive in this scene",
+                         bi[k], bj[k]));
+      scene.initial_bonds.push_back({bi[k], bj[k], max_overlap[k]});
+    }
+  }
+}
+
+}  // namespace dem
