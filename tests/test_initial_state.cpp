@@ -151,7 +151,7 @@ TEST_CASE("from_run: a file that cannot serve is refused with the key, in-proces
     CHECK(e.key() == "particles.from_run");
     CHECK(std::string(e.what()).find("which are not both cohesive in this scene") != std::string::npos);
   }
-  CHECK_THROWS_AS(dem::load_scene_text("[particles]\nfrom_run = \"\"\n", "empty.toml"), dem::SceneError);
+  refused(small_bed({"particles.from_run=\"\""}), "expected the path of an earlier run's HDF5 file");
 
   const fs::path out = dem::test::scratch_directory("initial_state") / "refused.h5";
   fs::remove(out);
