@@ -61,14 +61,21 @@ std::vector<std::string> with_phi(const BreakageStudyRequest& request, double ph
   return o;
 }
 
-PhiRun run_phi(const BreakageStudyRequest& request, double phi, bool show_progress) {
-  const Scene scene = load_scene_file(request.scene_path, with_phi(request, phi));
+// What the study needs of a scene beyond what the loader checks.
+Scene study_scene(const BreakageStudyRequest& request, double phi) {
+  Scene scene = load_scene_file(request.scene_path, with_phi(request, phi));
   if (!scene.vibration || scene.vibration->frequency_hz <= 0.0)
     throw SceneError(request.scene_path, "vibration", "the breakage study needs a vibrating wall");
+  std::size_t cohesive = 0;
+  for (const ParticleSpec& p : scene.particles) cohesive += scene.materials[p.material].cohesive ? 1 : 0;
+  if (cohesive < 2 || !scene.jkr)
+    throw SceneError(request.scene_path, "particles.agglomerate", "the breakage study needs an agglomerate");
+  return scene;
+}
+
+PhiRun run_phi(const BreakageStudyRequest& request, const Scene& scene, double phi, bool show_progress) {
   const auto start = std::chrono::steady_clock::now();
   System system(scene);
-  if (system.cohesive_particles().size() < 2)
-    throw SceneError(request.scene_path, "particles.agglomerate", "the breakage study needs an agglomerate");
   auto integrator = make_integrator(scene, system);
   PhiRun run;
   run.phi = phi;
@@ -205,9 +212,12 @@ int breakage_study_command(const BreakageStudyRequest& request) {
   const unsigned jobs = std::max(1u, std::min<unsigned>(request.jobs, static_cast<unsigned>(request.phi.size())));
   // One progress line is readable; several runs at once print a line each as they end.
   const bool show_progress = jobs == 1 && ::isatty(STDERR_FILENO) != 0;
+  std::vector<Scene> scenes;
   try {
-    // Every phi is checked before the first run: a typo in the last one must not cost the others.
-    for (double phi : request.phi) load_scene_file(request.scene_path, with_phi(request, phi));
+    // Every scene is loaded before the first run: a typo in the last one must not cost the
+    // others, and the threads need no HDF5 (particles.from_run reads a file; the HDF5
+    // library is not built thread-safe).
+    for (double phi : request.phi) scenes.push_back(study_scene(request, phi));
   } catch (const SceneError& e) {
     std::fprintf(stderr, "dem: %s\n", e.what());
     return 2;
@@ -220,7 +230,7 @@ int breakage_study_command(const BreakageStudyRequest& request) {
   auto worker = [&] {
     for (std::size_t k = next++; k < request.phi.size(); k = next++) {
       try {
-        runs[k] = run_phi(request, request.phi[k], show_progress);
+        runs[k] = run_phi(request, scenes[k], request.phi[k], show_progress);
       } catch (const std::exception& e) {  // NumericalError, or a SceneError of System
         failures[k] = e.what();
         const std::lock_guard<std::mutex> lock(print);
