@@ -6,6 +6,7 @@
 // every run goes to the event log. Writes, in the report folder:
 //   breakage.md            the fits, per phi and against phi
 //   breakage_series.csv    phi, t*, N/N0 by bonds and by contacts, KE / (4 pi d^2 gamma), COM / d
+//   breakage_fits.csv      phi, criterion (bonds | contacts), k_d and its standard error, window, R^2
 //   breakage_events.csv    phi, t, t*, i, j, kind (formed | ruptured), overlap, normal velocity
 //   breakage.png           (tools/plot_breakage.py) the paper's Figs. 2, 6 and 7
 #include <algorithm>
