@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -185,4 +186,50 @@ TEST_CASE("a run started from an earlier run's state resumes bit for bit like an
     CHECK(a.events[k].time_s == b.events[k].time_s);
     CHECK(a.events[k].overlap_m == b.events[k].overlap_m);
   }
+}
+
+TEST_CASE("a damaged earlier file is refused with a message (from_run and --resume)") {
+  // The run file cut at several lengths (a full disk, a kill of its writer) and with its
+  // metadata overwritten at several offsets. Each is read first in a child process
+  // (read_problem_in_child: HDF5 may crash on a damaged file instead of reporting it; none of
+  // these makes it crash, so that path is not exercised here) and refused: exit status 2.
+  const fs::path earlier = earlier_run();
+  const fs::path dir = dem::test::scratch_directory("initial_state");
+  const auto size = fs::file_size(earlier);
+  std::vector<fs::path> damaged;
+  for (const double fraction : {0.1, 0.3, 0.5, 0.7, 0.9, 0.99}) {
+    const fs::path cut = dir / ("cut_" + std::to_string(static_cast<int>(fraction * 100)) + ".h5");
+    fs::copy_file(earlier, cut, fs::copy_options::overwrite_existing);
+    fs::resize_file(cut, static_cast<std::uintmax_t>(fraction * static_cast<double>(size)));
+    damaged.push_back(cut);
+  }
+  // 256 bytes of 0xff over the root group, its attributes and /series (measured: each of
+  // these offsets makes the read fail; overwritten raw data further on goes unnoticed, as
+  // HDF5 1.10 keeps no checksums of raw data).
+  for (const long offset : {512L, 1024L, 2048L, 8192L}) {
+    const fs::path hit = dir / ("overwritten_" + std::to_string(offset) + ".h5");
+    fs::copy_file(earlier, hit, fs::copy_options::overwrite_existing);
+    std::FILE* f = std::fopen(hit.c_str(), "r+b");
+    REQUIRE(f != nullptr);
+    std::fseek(f, offset, SEEK_SET);
+    const std::vector<unsigned char> junk(256, 0xff);
+    REQUIRE(std::fwrite(junk.data(), 1, junk.size(), f) == junk.size());
+    std::fclose(f);
+    damaged.push_back(hit);
+  }
+  for (const fs::path& file : damaged) {
+    CAPTURE(file.string());
+    try {
+      dem::load_scene_file(paper(), small_bed({"particles.from_run=\"" + file.string() + "\""}));
+      FAIL("a damaged file was taken as an initial state");
+    } catch (const dem::SceneError& e) {
+      CHECK(e.key() == "particles.from_run");
+      CHECK(std::string(e.what()).find("cannot take the initial state") != std::string::npos);
+    }
+    const auto resumed = run_dem("run --resume " + shell_quote(file.string()) + " --quiet");
+    CAPTURE(resumed.output);
+    CHECK(resumed.status == 2);
+    CHECK(resumed.output.find("cannot resume") != std::string::npos);
+  }
+  MESSAGE(damaged.size() << " damaged files refused as initial states and by --resume");
 }

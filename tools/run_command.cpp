@@ -147,13 +147,18 @@ int run_command(const RunRequest& request) {
           return 2;
         }
       }
+      // Read first in a child: a file damaged by a kill of its writer can crash HDF5.
+      auto refuse = [&](const std::string& problem) {
+        const bool locked = problem.find("unable to lock file") != std::string::npos;
+        std::fprintf(stderr, "dem: cannot resume %s: %s%s\n", output_path.c_str(), problem.c_str(),
+                     locked ? " (is a dem run still writing it?)" : "");
+        return 2;
+      };
+      if (const auto problem = read_problem_in_child(output_path, false)) return refuse(*problem);
       try {
         file = read_run_file(output_path);
       } catch (const std::exception& e) {
-        const bool locked = std::string(e.what()).find("unable to lock file") != std::string::npos;
-        std::fprintf(stderr, "dem: cannot resume %s: %s%s\n", output_path.c_str(), e.what(),
-                     locked ? " (is a dem run still writing it?)" : "");
-        return 2;
+        return refuse(e.what());
       }
       scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);
       if (!start_writer()) return 1;

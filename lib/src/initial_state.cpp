@@ -14,6 +14,9 @@ void import_initial_state(Scene& scene, const std::string& run_file) {
   auto fail = [&](const std::string& reason) {
     throw SceneError(scene.source_path, "particles.from_run", fmt::format("{}: {}", run_file, reason));
   };
+  // Read first in a child: a damaged file can crash HDF5 rather than make it report.
+  if (const auto problem = read_problem_in_child(run_file, false))
+    fail(fmt::format("cannot take the initial state from it: {}", *problem));
   RunFile file;
   try {
     file = read_run_file(run_file);

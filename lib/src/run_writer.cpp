@@ -22,13 +22,18 @@
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <stdexcept>
 #include <string_view>
 #include <type_traits>
@@ -1026,6 +1031,46 @@ std::size_t RunWriter::sample_count() const {
 
 std::size_t RunWriter::event_count() const {
   return impl_->written_events + impl_->pending_events.size();
+}
+
+std::optional<std::string> read_problem_in_child(const std::string& path, bool whole) {
+  int fds[2];
+  if (::pipe(fds) != 0) return "it could not be checked (pipe: " + std::string(std::strerror(errno)) + ")";
+  std::fflush(nullptr);  // nothing buffered is written twice
+  const pid_t child = ::fork();
+  if (child < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return "it could not be checked (fork: " + std::string(std::strerror(errno)) + ")";
+  }
+  if (child == 0) {
+    ::close(fds[0]);
+    int status = 0;
+    try {
+      if (whole)
+        verify_run_file(path);
+      else
+        read_run_file(path);
+    } catch (const std::exception& e) {
+      const std::string message = e.what();
+      [[maybe_unused]] const ssize_t written = ::write(fds[1], message.data(), message.size());
+      status = 1;
+    }
+    std::_Exit(status);  // no atexit handlers: HDF5's own can crash on a damaged file
+  }
+  ::close(fds[1]);
+  std::string message;
+  char buffer[512];
+  ssize_t n = 0;
+  while ((n = ::read(fds[0], buffer, sizeof buffer)) > 0 || (n < 0 && errno == EINTR))
+    if (n > 0) message.append(buffer, static_cast<std::size_t>(n));
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(child, &status, 0) < 0)
+    if (errno != EINTR) return "it could not be checked (waitpid: " + std::string(std::strerror(errno)) + ")";
+  if (WIFSIGNALED(status)) return "reading it crashed HDF5 (signal " + std::to_string(WTERMSIG(status)) + ")";
+  if (WEXITSTATUS(status) != 0) return message.empty() ? std::string("it does not read") : message;
+  return std::nullopt;
 }
 
 }  // namespace dem

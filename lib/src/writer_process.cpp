@@ -238,28 +238,11 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
     out_of_space = dynamic_cast<const OutOfSpaceError*>(&e) != nullptr;
     writer.reset();
     if (!out_of_space && !path.empty() && std::filesystem::exists(path)) {
-      std::string problem;
-      const pid_t checker = ::fork();
-      if (checker == 0) {
-        try {
-          verify_run_file(path);
-        } catch (const std::exception& check) {
-          std::fprintf(stderr, "dem (writer): %s does not read back: %s\n", path.c_str(), check.what());
-          std::_Exit(1);
-        }
-        std::_Exit(0);
-      }
-      int status = 0;
-      if (checker < 0 || ::waitpid(checker, &status, 0) != checker)
-        problem = "it could not be checked";
-      else if (WIFSIGNALED(status))
-        problem = "reading it back crashed HDF5 (signal " + std::to_string(WTERMSIG(status)) + ")";
-      else if (WEXITSTATUS(status) != 0)
-        problem = "it does not read back";
-      if (!problem.empty()) {
+      const std::optional<std::string> problem = read_problem_in_child(path, true);
+      if (problem) {
         std::error_code ec;
         std::filesystem::rename(path, path + ".damaged", ec);
-        error += "; the failed write left the file damaged (" + problem + "): it was renamed to " + path + ".damaged";
+        error += "; the failed write left the file damaged (" + *problem + "): it was renamed to " + path + ".damaged";
       } else {
         error += "; the file was read back whole: it holds the run up to its last good flush";
       }

@@ -78,6 +78,12 @@ RunFile read_run_file(const std::string& path);
 // snapshot readable. Throws std::runtime_error otherwise (the writer's check after a failed
 // write; HDF5 may also crash on a damaged file, so the writer runs it in a child process).
 void verify_run_file(const std::string& path);
+// HDF5 can crash (SIGSEGV, SIGABRT) on a damaged file instead of reporting it. This runs
+// read_run_file(path) (or verify_run_file with `whole`) in a forked child process and
+// returns the problem, or nothing when the file reads: "reading it crashed HDF5 (signal 11)"
+// or the exception's message. Call it before reading a file that may be damaged in-process;
+// not from a process with threads running.
+std::optional<std::string> read_problem_in_child(const std::string& path, bool whole);
 
 class RunWriter {
  public:

@@ -15,6 +15,8 @@ namespace dem {
 // scene.initial_bonds. Throws SceneError (file: the scene, key: particles.from_run) when the
 // file cannot be read, has no checkpoint, holds another number of particles, places one
 // outside this scene's box, or has a bond between particles that are not both cohesive here.
+// The file is first read in a child process (read_problem_in_child): call this before
+// starting threads.
 void import_initial_state(Scene& scene, const std::string& run_file);
 
 }  // namespace dem
