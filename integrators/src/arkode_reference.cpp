@@ -18,6 +18,7 @@
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/contact/pair_models.hpp"
 #include "dem/forces/walls.hpp"
+#include "dem/periodic_box.hpp"
 
 namespace dem {
 
@@ -26,9 +27,6 @@ namespace {
 constexpr double kUnitRoundoff = std::numeric_limits<double>::epsilon();  // SUNDIALS' uround
 
 int sign_of(double x) { return (x > 0.0) - (x < 0.0); }
-
-// Minimum image of a pair vector's component.
-double wrap_component(double d, double length) { return d - length * std::round(d / length); }
 
 // A coordinate wrapped into [0, length), as the engine stores it.
 double into_box(double x, double length) {
@@ -107,8 +105,7 @@ struct ArkodeReference::Impl {
     const double* v = state + 3 * n;
     const std::size_t i = 3 * p.i, j = 3 * p.j;
     Vec3 d = p.base_m + Vec3{u[i] - u[j], u[i + 1] - u[j + 1], u[i + 2] - u[j + 2]};
-    d.x = wrap_component(d.x, lx);
-    d.y = wrap_component(d.y, ly);
+    d = minimum_image(d, lx, ly);
     Geometry g;
     g.r = norm(d);
     g.n = d * (1.0 / g.r);

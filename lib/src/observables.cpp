@@ -6,6 +6,8 @@
 #include <numbers>
 #include <numeric>
 
+#include "dem/periodic_box.hpp"
+
 namespace dem {
 
 namespace {
@@ -29,8 +31,6 @@ struct DisjointSets {
     size[a] += size[b];
   }
 };
-
-double minimum_image(double d, double length) { return d - length * std::round(d / length); }
 
 }  // namespace
 
@@ -87,7 +87,7 @@ std::size_t largest_contact_cluster(const System& system) {
     for (std::size_t b = a + 1; b < members.size(); ++b) {
       const std::uint32_t i = members[a], j = members[b];
       const Vec3 d = p.position[i] - p.position[j];
-      const Vec3 image{minimum_image(d.x, lx), minimum_image(d.y, ly), d.z};
+      const Vec3 image = minimum_image(d, lx, ly);
       const double reach = (p.radius[i] + p.radius[j]) * (1.0 + 1e-12);
       if (norm_squared(image) <= reach * reach) sets.unite(a, b);
     }

@@ -11,6 +11,7 @@
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/contact/pair_models.hpp"
 #include "dem/numerical_error.hpp"
+#include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
 
 namespace dem {
@@ -168,9 +169,7 @@ void System::record_initial_bonds(const Scene& scene) {
   for (std::size_t k = 0; k < particles_.size(); ++k) index_of[particles_.id[k]] = k;
   for (const Scene::InitialBond& b : scene.initial_bonds) {
     const std::size_t i = index_of[b.i], j = index_of[b.j];
-    Vec3 r = particles_.position[i] - particles_.position[j];
-    r.x -= scene.x_length_m * std::round(r.x / scene.x_length_m);  // nearest periodic image
-    r.y -= scene.y_length_m * std::round(r.y / scene.y_length_m);
+    const Vec3 r = minimum_image(particles_.position[i] - particles_.position[j], scene.x_length_m, scene.y_length_m);
     const double distance = norm(r);
     const Vec3 normal = r * (1.0 / distance);
     graph::BondEvent e;
