@@ -170,20 +170,15 @@ TEST_CASE("a non-finite state stops the run: a position that overflows in free f
 // Both now stop as numerical trouble naming particle 0: the particle crosses more than half
 // the neighbour skin in one step, which the rebuild check reports (a contact may have been
 // missed), and the z grid is capped so that a far particle cannot make it huge.
-TEST_CASE("a particle too fast for the neighbour skin stops the run: 1e308 m/s along x") {
+TEST_CASE("a particle too fast for the neighbour skin stops the run: 1e308 m/s along x and along z") {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const double t =
-      check_stopped_with_incomplete_file("fast_particle_x.toml", scratch_file("fast_x.h5"), {"particle 0"});
-  CHECK(t >= 0.0);
-  CHECK(t < 1e-5);
-}
-
-TEST_CASE("a particle too fast for the neighbour skin stops the run: 1e308 m/s along z") {
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const double t =
-      check_stopped_with_incomplete_file("fast_particle_z.toml", scratch_file("fast_z.h5"), {"particle 0"});
-  CHECK(t >= 0.0);
-  CHECK(t < 1e-5);
+  for (const std::string axis : {"x", "z"}) {
+    CAPTURE(axis);
+    const double t = check_stopped_with_incomplete_file("fast_particle_" + axis + ".toml",
+                                                        scratch_file("fast_" + axis + ".h5"), {"particle 0"});
+    CHECK(t >= 0.0);
+    CHECK(t < 1e-5);
+  }
 }
 
 // The step floor of the adaptive integrators: a JKR collision whose sub-step would have to
