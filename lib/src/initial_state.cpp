@@ -1,11 +1,14 @@
 // The initial state from an earlier run (dem/scene/initial_state.hpp).
 #include "dem/scene/initial_state.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 #include <fmt/format.h>
 #include <vector>
 
 #include "dem/io/run_writer.hpp"
+#include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
 
 namespace dem {
@@ -50,9 +53,10 @@ void import_initial_state(Scene& scene, const std::string& run_file) {
                        "(0 <= x < {} m, 0 <= y < {} m, below the top wall)",
                        i, x.x, x.y, x.z, v.x, v.y, v.z, scene.x_length_m, scene.y_length_m));
     scene.particles[i].position_m = x;
-    scene.particles[i].velocity_m_per_s = v;
+    scene.particles[i].velocity_m_per_s = scene.initial_velocities_zero ? Vec3{} : v;
   }
   scene.initial_bonds.clear();
+  scene.bonds_carried_over = state.has("bond_i");
   if (state.has("bond_i")) {
     const auto& bi = state.get<std::vector<std::uint32_t>>("bond_i");
     const auto& bj = state.get<std::vector<std::uint32_t>>("bond_j");
@@ -68,6 +72,22 @@ void import_initial_state(Scene& scene, const std::string& run_file) {
       scene.initial_bonds.push_back({bi[k], bj[k], max_overlap[k]});
     }
   }
+}
+
+void select_nearest_agglomerate(Scene& scene) {
+  if (!scene.agglomerate_nearest) return;
+  const Scene::NearestAgglomerate& sel = *scene.agglomerate_nearest;
+  const Vec3 centre = scene.particles.at(sel.centre_id).position_m;
+  std::vector<std::pair<double, std::uint32_t>> by_distance;
+  for (std::uint32_t i = 0; i < scene.particles.size(); ++i) {
+    ParticleSpec& p = scene.particles[i];
+    if (p.material == sel.material) p.material = sel.other_material;
+    if (p.material != sel.other_material || p.prescribed) continue;  // only the lattice's own particles
+    by_distance.emplace_back(norm(minimum_image(p.position_m - centre, scene.x_length_m, scene.y_length_m)), i);
+  }
+  const std::size_t count = std::min(sel.count, by_distance.size());
+  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(count), by_distance.end());
+  for (std::size_t k = 0; k < count; ++k) scene.particles[by_distance[k].second].material = sel.material;
 }
 
 }  // namespace dem

@@ -673,16 +673,19 @@ const Schema& scene_schema() {
                            {"phi", leaf()},
                            {"amplitude", leaf()},
                            {"phase", leaf()},
-                           {"offset", leaf()}})},
+                           {"offset", leaf()},
+                           {"start", leaf()}})},
       {"particles",
        table(
            {{"lattice",
              table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()},
                     {"jitter", leaf()}, {"speed", leaf()}, {"seed", leaf()}})},
-            {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()}})},
+            {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()},
+                                    {"select", leaf()}, {"count", leaf()}})},
             {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
                                       {"prescribed", leaf()}})},
-            {"from_run", leaf()}})},
+            {"from_run", leaf()},
+            {"from_run_velocity", leaf()}})},
       {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
                             {"min_dt", leaf()}})},
       {"neighbor", table({{"skin", leaf()}})},
@@ -1346,8 +1349,20 @@ Loaded build_scene(Value& root, Reporter& rep) {
     } else {
       v.amplitude_m = non_negative(*vib, "amplitude", *amplitude, "amplitude in m");
     }
-    v.phase_rad = number_or(*vib, "phase", "rad", 0.0);
-    v.offset_m = number_or(*vib, "offset", "m", 0.0);
+    // start = "rest": the wall starts at rest at its lowest point, z_w(0) = 0, and never goes
+    // below it (phase -pi/2, offset A); "moving": offset + A sin(2 pi f t + phase) as given.
+    if (choice(*vib, "start", {"moving", "rest"}, "moving") == "rest") {
+      for (const char* k : {"phase", "offset"})
+        if (vib->has(k))
+          vib->fail(k, fmt::format("vibration.start = \"rest\" sets the phase (-pi/2) and the offset (the amplitude); "
+                                   "give no vibration.{} with it",
+                                   k));
+      v.phase_rad = -0.5 * std::numbers::pi;
+      v.offset_m = v.amplitude_m;
+    } else {
+      v.phase_rad = number_or(*vib, "phase", "rad", 0.0);
+      v.offset_m = number_or(*vib, "offset", "m", 0.0);
+    }
     s.vibration = v;
   }
   const double wall_z0 =
@@ -1474,6 +1489,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
       }
       const double radius = positive(*agg, "radius", req_number(*agg, "radius", "m"), "length in m");
       const double limit = radius * (1.0 + 1e-9);
+      std::size_t selected = 0;
       for (std::size_t k = 0; k < nz; ++k) {
         for (std::size_t j = 0; j < ny; ++j) {
           for (std::size_t i = 0; i < nx; ++i) {
@@ -1481,9 +1497,33 @@ Loaded build_scene(Value& root, Reporter& rep) {
             const auto dj = static_cast<std::int64_t>(j) - centre[1];
             const auto dk = static_cast<std::int64_t>(k) - centre[2];
             const double distance = spacing * std::sqrt(static_cast<double>(di * di + dj * dj + dk * dk));
-            if (distance <= limit) s.particles[i + nx * (j + ny * k)].material = agg_material;
+            if (distance <= limit) {
+              s.particles[i + nx * (j + ny * k)].material = agg_material;
+              ++selected;
+            }
           }
         }
+      }
+      // select = "nearest": the `count` particles nearest the centre particle in the initial
+      // state (after particles.from_run), applied by select_nearest_agglomerate().
+      if (choice(*agg, "select", {"radius", "nearest"}, "radius") == "nearest") {
+        Scene::NearestAgglomerate sel;
+        sel.centre_id = static_cast<std::uint32_t>(centre[0] + counts[0] * (centre[1] + counts[1] * centre[2]));
+        sel.count = selected;
+        if (const Value* x = agg->find("count")) {
+          if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(nx * ny * nz))
+            agg->fail("count", fmt::format("expected an integer from 2 to the lattice's {} particles, got {}", nx * ny * nz,
+                                           describe(*x)));
+          sel.count = static_cast<std::size_t>(x->as_integer());
+        } else {
+          agg->put_default("count", Value(static_cast<std::int64_t>(sel.count)));
+        }
+        sel.material = agg_material;
+        sel.other_material = material;
+        s.agglomerate_nearest = sel;
+      } else if (agg->has("count")) {
+        agg->fail("count", "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
+                           "radius decides");
       }
     }
     for (std::size_t k = 0; k < nz; ++k) {
@@ -1524,6 +1564,11 @@ Loaded build_scene(Value& root, Reporter& rep) {
   if (auto from = opt_string(particles, "from_run")) {
     if (from->empty()) particles.fail("from_run", "expected the path of an earlier run's HDF5 file, got an empty string");
     s.initial_state_path = *from;
+    // "zero": the earlier run's positions with every particle at rest (a quench: a settled
+    // bed's residual motion removed before the agglomerate is formed in it).
+    s.initial_velocities_zero = choice(particles, "from_run_velocity", {"carried", "zero"}, "carried") == "zero";
+  } else if (particles.has("from_run_velocity")) {
+    particles.fail("from_run_velocity", "goes with particles.from_run, which is not given");
   }
 
   // Diameters of the materials in use.
@@ -1878,12 +1923,17 @@ Scene load_scene_text(const std::string& toml_text, const std::string& display_n
   Loaded loaded = build_scene(root, rep);
   loaded.scene.source_path = display_name;
   loaded.scene.resolved_toml = resolved_text(root, loaded.comments);
+  // Without particles.from_run the initial state is complete here.
+  if (!loaded.scene.initial_state_path) select_nearest_agglomerate(loaded.scene);
   return std::move(loaded.scene);
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
   Scene scene = load_scene_text(read_scene_text(path), path, overrides);
-  if (scene.initial_state_path) import_initial_state(scene, *scene.initial_state_path);
+  if (scene.initial_state_path) {
+    import_initial_state(scene, *scene.initial_state_path);
+    select_nearest_agglomerate(scene);
+  }
   return scene;
 }
 

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "dem/contact/hertz_jkr.hpp"
@@ -162,25 +163,48 @@ System::System(const Scene& scene) : scene_(scene) {
 // Bonds carried over from an earlier run (particles.from_run) are formed at t = 0 before the
 // first force evaluation, so that a bond in tension (overlap < 0) stays a bond; the event
 // records the overlap and normal velocity then, as for the pairs found touching.
+//
+// Without carried-over bonds, every pair of cohesive particles within the bond's range at
+// t = 0 (overlap above the rupture overlap) starts bonded, with the loading history a bond
+// at that overlap has (its largest overlap so far: the overlap itself, or 0 for a pair in
+// tension): the agglomerate is taken as formed before t = 0, so that a perturbation far below
+// the JKR range (a lattice jittered by 1e-12 m) keeps every bond of the lattice (docs/scene.md).
 void System::record_initial_bonds(const Scene& scene) {
-  if (scene.initial_bonds.empty()) return;
-  if (!bonds_) throw SceneError(scene.source_path, "particles.from_run", "bonds given, but the scene has no cohesive particles");
+  if (!bonds_) {
+    if (!scene.initial_bonds.empty())
+      throw SceneError(scene.source_path, "particles.from_run", "bonds given, but the scene has no cohesive particles");
+    return;
+  }
   std::vector<std::size_t> index_of(particles_.size());
   for (std::size_t k = 0; k < particles_.size(); ++k) index_of[particles_.id[k]] = k;
-  for (const Scene::InitialBond& b : scene.initial_bonds) {
-    const std::size_t i = index_of[b.i], j = index_of[b.j];
+  auto form = [&](std::size_t i, std::size_t j, std::optional<double> max_overlap) {
     const Vec3 r = minimum_image(particles_.position[i] - particles_.position[j], scene.x_length_m, scene.y_length_m);
     const double distance = norm(r);
     const Vec3 normal = r * (1.0 / distance);
     graph::BondEvent e;
     e.time_s = 0.0;
-    e.i = b.i;
-    e.j = b.j;
+    e.i = particles_.id[i];
+    e.j = particles_.id[j];
     e.kind = graph::BondEventKind::formed;
     e.overlap_m = particles_.radius[i] + particles_.radius[j] - distance;
     e.normal_velocity_m_per_s = dot(particles_.velocity[i] - particles_.velocity[j], normal);
     bonds_->record(e);
-    bonds_->note_overlap(b.i, b.j, b.max_overlap_m);
+    bonds_->note_overlap(e.i, e.j, max_overlap ? *max_overlap : std::max(e.overlap_m, 0.0));
+  };
+  for (const Scene::InitialBond& b : scene.initial_bonds) form(index_of[b.i], index_of[b.j], b.max_overlap_m);
+  if (scene.bonds_carried_over) return;
+  // All cohesive pairs: the agglomerate is small (33 particles, 528 pairs), once per run.
+  for (std::size_t a = 0; a < cohesive_particles_.size(); ++a) {
+    for (std::size_t b = a + 1; b < cohesive_particles_.size(); ++b) {
+      std::size_t i = cohesive_particles_[a], j = cohesive_particles_[b];
+      if (particles_.id[i] > particles_.id[j]) std::swap(i, j);
+      const PairModel model = pair_model(scene, particles_.material[i], particles_.material[j]);
+      if (!model.jkr) continue;
+      const HertzJkr law(*model.jkr);
+      const Vec3 r = minimum_image(particles_.position[i] - particles_.position[j], scene.x_length_m, scene.y_length_m);
+      const double overlap = particles_.radius[i] + particles_.radius[j] - norm(r);
+      if (overlap > law.rupture_overlap() && !bonds_->bonded(particles_.id[i], particles_.id[j])) form(i, j, std::nullopt);
+    }
   }
 }
 

@@ -19,4 +19,10 @@ namespace dem {
 // starting threads.
 void import_initial_state(Scene& scene, const std::string& run_file);
 
+// particles.agglomerate.select = "nearest": makes the scene.agglomerate_nearest->count
+// particles nearest the centre particle (minimum image in x and y; ties by id) the
+// agglomerate, and the other lattice particles of the agglomerate's material the lattice's
+// material. The centre particle is always selected. No-op without that selection.
+void select_nearest_agglomerate(Scene& scene);
+
 }  // namespace dem

@@ -98,11 +98,25 @@ struct Scene {
   // then replaces every particle's position and velocity by the file's latest checkpoint
   // and fills initial_bonds with its JKR bonds (dem/scene/initial_state.hpp).
   std::optional<std::string> initial_state_path;
+  bool initial_velocities_zero = false;  // particles.from_run_velocity = "zero"
   struct InitialBond {
     std::uint32_t i = 0, j = 0;   // particle ids, i < j
     double max_overlap_m = 0.0;   // JKR loading history carried over
   };
   std::vector<InitialBond> initial_bonds;  // bonded at t = 0 whatever their overlap
+  // The file of particles.from_run held JKR bonds (a cohesive earlier run): the bonds at t = 0
+  // are exactly those carried over. Otherwise every cohesive pair within the bond's range at
+  // t = 0 starts bonded (System: "initial bonds").
+  bool bonds_carried_over = false;
+  // particles.agglomerate.select = "nearest": the agglomerate is the `count` particles nearest
+  // particle `centre_id` (minimum image) in the initial state; the others of the lattice take
+  // `other_material`. Applied by select_nearest_agglomerate (dem/scene/initial_state.hpp).
+  struct NearestAgglomerate {
+    std::uint32_t centre_id = 0;
+    std::size_t count = 0;
+    std::uint32_t material = 0, other_material = 0;
+  };
+  std::optional<NearestAgglomerate> agglomerate_nearest;
 
   // [integrator]
   IntegratorKind integrator = IntegratorKind::fixed;
