@@ -8,6 +8,7 @@ add_library(dem_lib
   src/run_writer.cpp
   src/writer_process.cpp
   src/breakage_rate.cpp
+  src/breakage_ensemble.cpp
   src/initial_state.cpp
 )
 add_library(dem::lib ALIAS dem_lib)
