@@ -5,6 +5,7 @@ add_library(dem_integrators
   src/multirate.cpp
   src/hybrid.cpp
   src/arkode_reference.cpp
+  src/run_loop.cpp
 )
 add_library(dem::integrators ALIAS dem_integrators)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

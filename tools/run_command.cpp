@@ -7,13 +7,16 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <fmt/format.h>
 #include <memory>
 #include <optional>
+#include <span>
 
 #include "commands.hpp"
 #include "dem/integrators/integrator.hpp"
 #include "dem/integrators/multirate.hpp"
+#include "dem/integrators/run_loop.hpp"
 #include "dem/io/run_writer.hpp"
 #include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
@@ -241,16 +244,15 @@ int run_command(const RunRequest& request) {
   const double sample_interval = scene.series_interval_s;
   const double checkpoint_interval = scene.checkpoint_interval_s;
   const double period = scene.vibration ? 1.0 / scene.vibration->frequency_hz : 0.0;
-  std::uint64_t samples_taken = 0, snapshots_taken = 0, next_checkpoint = 0;
-  std::size_t events_written = 0;
-  double last_sample_time = -1.0;
+  std::uint64_t snapshots_taken = 0, next_checkpoint = 0;
+  RunLoop::Position loop_start;
   const bool from_checkpoint = resuming && file.checkpoint.has_value();
   if (from_checkpoint) {
     const StateRecord& run = file.checkpoint->run;
-    samples_taken = run.count("samples");
+    loop_start.samples_taken = run.count("samples");
+    loop_start.events_handed = run.count("events");
+    loop_start.last_sample_time_s = run.real("last_sample_time");
     snapshots_taken = run.count("snapshots");
-    events_written = run.count("events");
-    last_sample_time = run.real("last_sample_time");
     next_checkpoint = next_checkpoint_index(system->time(), checkpoint_interval);
   }
   file = RunFile{};  // the event log now lives in the bond network
@@ -261,29 +263,29 @@ int run_command(const RunRequest& request) {
 
   // One sample: /series row, new events, snapshot when due (the writer flushes after it, so
   // an interrupted run's file holds everything up to here).
-  auto take_sample = [&] {
-    system->check_speeds();
-    if (bonds) {
-      writer->append_events(bonds->events().subspan(events_written));
-      events_written = bonds->event_count();
-    }
-    writer->append_sample(sample_values(measure(*system)));
+  struct FileObserver final : RunObserver {
+    std::function<void(const System&, std::span<const graph::BondEvent>)> write;
+    void on_sample(const System& s, std::span<const graph::BondEvent> events) override { write(s, events); }
+  } file_observer;
+  file_observer.write = [&](const System& sys, std::span<const graph::BondEvent> events) {
+    if (!events.empty()) writer->append_events(events);
+    writer->append_sample(sample_values(measure(sys)));
     if (scene.snapshot_interval_s &&
-        system->time() >= static_cast<double>(snapshots_taken) * *scene.snapshot_interval_s - 1e-9 * sample_interval) {
-      write_snapshot(*writer, *system);
+        sys.time() >= static_cast<double>(snapshots_taken) * *scene.snapshot_interval_s - 1e-9 * sample_interval) {
+      write_snapshot(*writer, sys);
       ++snapshots_taken;
     }
-    last_sample_time = system->time();
-    ++samples_taken;
   };
+  RunLoop loop(*system, *integrator, sample_interval, end_time, loop_start);
+  loop.add_observer(file_observer);
   // A checkpoint, only ever right after a sample: there every integrator has closed its
   // block, and an uninterrupted run has a block boundary at the same place.
   auto take_checkpoint = [&] {
     Checkpoint c;
-    c.run.set("samples", samples_taken, "1", "/series length at the checkpoint");
-    c.run.set("events", std::uint64_t{events_written}, "1", "/events length at the checkpoint");
+    c.run.set("samples", loop.position().samples_taken, "1", "/series length at the checkpoint");
+    c.run.set("events", std::uint64_t{loop.position().events_handed}, "1", "/events length at the checkpoint");
     c.run.set("snapshots", snapshots_taken, "1", "snapshots written before the checkpoint");
-    c.run.set("last_sample_time", last_sample_time, "s");
+    c.run.set("last_sample_time", loop.position().last_sample_time_s, "s");
     c.run.set("time", system->time(), "s");
     c.run.set("dem_version", std::string(DEM_VERSION));
     system->save_state(c.system);
@@ -301,20 +303,16 @@ int run_command(const RunRequest& request) {
   bool stop_announced = false;
   try {
     if (!from_checkpoint) {
-      take_sample();
+      loop.take_sample();
       take_checkpoint();
     }
     // Advance in chunks of about 2e6 particle-steps (tens of ms) so the progress line moves.
     const std::uint64_t chunk = std::max<std::uint64_t>(1, 2'000'000 / system->particles().size());
     for (;;) {
-      if (stop.pending() != 0 && last_sample_time == system->time()) break;  // at a sample: stop here
-      if (integrator->advance_to(*system, std::min(static_cast<double>(samples_taken) * sample_interval, end_time),
-                                 chunk) == 0)
-        break;
-      if (system->time() >= static_cast<double>(samples_taken) * sample_interval * (1.0 - 1e-12)) {
-        take_sample();
-        if (checkpoint_due() || stop.pending() != 0) take_checkpoint();
-      }
+      if (stop.pending() != 0 && loop.at_sample()) break;  // at a sample: stop here
+      const RunLoop::Step step = loop.advance(chunk);
+      if (step == RunLoop::Step::finished) break;
+      if (step == RunLoop::Step::sampled && (checkpoint_due() || stop.pending() != 0)) take_checkpoint();
       if (stop.pending() != 0 && !stop_announced) {
         progress.finish();
         std::fprintf(stderr, "dem: %s: stopping at the next sample with a checkpoint (send it again to stop at once)\n",
@@ -341,7 +339,7 @@ int run_command(const RunRequest& request) {
       stopped_by = stop.pending();
       status = 128 + stopped_by;
     } else {
-      if (system->time() != last_sample_time) take_sample();
+      if (!loop.at_sample()) loop.take_sample();
       if (last_checkpoint_time != system->time()) take_checkpoint();  // so that the run can be extended
       for (const auto& [name, value] : integrator->report()) writer->set_attribute("integrator_" + name, value);
       writer->finish();
@@ -350,7 +348,7 @@ int run_command(const RunRequest& request) {
     progress.finish();
     std::fprintf(stderr, "dem: numerical trouble, run stopped: %s\n", e.what());
     std::fprintf(stderr, "dem: %s holds the run up to t = %.9g s (marked incomplete)\n", output_path.c_str(),
-                 last_sample_time);
+                 loop.position().last_sample_time_s);
     status = 1;
   } catch (const WriterError& e) {
     progress.finish();
@@ -366,10 +364,10 @@ int run_command(const RunRequest& request) {
     std::fprintf(stderr, "dem: run failed at t = %.9g s: %s\n", system->time(), e.what());
     status = 1;
   }
-  if (status == 1 && bonds && events_written < bonds->event_count()) {
+  if (status == 1 && bonds && loop.position().events_handed < bonds->event_count()) {
     // Events after the last sample of a failed run are still worth keeping.
     try {
-      writer->append_events(bonds->events().subspan(events_written));
+      writer->append_events(bonds->events().subspan(loop.position().events_handed));
     } catch (const std::exception&) {
     }
   }
@@ -406,7 +404,7 @@ int run_command(const RunRequest& request) {
               system->cohesive_particles().size(), integrator->kind().c_str(), integrator->next_step_size());
   std::printf("  simulated %.6g s%s in %llu steps, %llu samples\n", system->time(),
               period > 0 ? fmt::format(" ({:.4g} periods)", system->time() / period).c_str() : "",
-              static_cast<unsigned long long>(stats.macro_steps), static_cast<unsigned long long>(samples_taken));
+              static_cast<unsigned long long>(stats.macro_steps), static_cast<unsigned long long>(loop.position().samples_taken));
   if (bonds) {
     std::printf("  bonds: %zu at %s, %zu at end; events: %zu formed (%zu at t = 0), %zu ruptured\n", bonds_at_start,
                 resuming ? "resume" : "start", bonds->bond_count(), formed, formed_at_start, n_events - formed);
