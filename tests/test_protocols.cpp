@@ -72,14 +72,17 @@ time = 1e-6
   return dem::load_scene_text(toml, "<dimer>");
 }
 
-double jkr_rupture_overlap(const dem::Scene& scene) {
-  return dem::HertzJkr(*dem::pair_model(scene, 0, 0).jkr).rupture_overlap();
+// The rupture overlap of two particles of the cohesive material `m`.
+double jkr_rupture_overlap(const dem::Scene& scene, std::uint32_t m) {
+  const dem::PairModel model = dem::pair_model(scene, m, m);
+  REQUIRE(model.jkr);
+  return dem::HertzJkr(*model.jkr).rupture_overlap();
 }
 
 }  // namespace
 
 TEST_CASE("at t = 0 a cohesive pair within the bond's range starts bonded, one beyond it does not") {
-  const double rupture = jkr_rupture_overlap(dimer_at_gap(0.0));  // -9.857e-10 m (docs/physics.md)
+  const double rupture = jkr_rupture_overlap(dimer_at_gap(0.0), 0);  // -9.857e-10 m (docs/physics.md)
   REQUIRE(rupture < 0.0);
   // Gaps on both sides of the range, 10 % from its edge (far above the 1e-16 m round-off
   // allowance of a touch), and overlaps; the edge is the rupture overlap itself.
@@ -179,21 +182,29 @@ TEST_CASE("agglomerate.select = \"nearest\" picks the count particles nearest th
 }
 
 TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where they touch, at rest") {
-  // A short preparation (the lattice given 0.05 m/s for 2 ms: disordered, not yet settled)
-  // is enough to check the selection on an imported state.
+  // The 8 x 8 x 8 bed collapsed and settled for 12.5 ms, with restitution 0.3 so that it
+  // settles within that time (1.6 contacts per particle then; with the paper's 0.9 it takes
+  // some 40 ms): a disordered state to check the selection and the bonds on.
+  const std::vector<std::string> small = {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4",
+                                          "domain.y_length=8e-4"};
   const fs::path dir = dem::test::scratch_directory("protocols");
   const fs::path prepared = dir / "settled.h5";
   fs::remove(prepared);
-  const auto r = run_dem("run " + shell_quote(scene_file("settling.toml")) + " --set run.time=0.002 --quiet --out " +
+  std::string args;
+  for (const std::string& o : small) args += " --set " + shell_quote(o);
+  const auto r = run_dem("run " + shell_quote(scene_file("settling.toml")) + args + " --set contact.linear.restitution=0.3 --set run.time=0.0125 --quiet --out " +
                          shell_quote(prepared.string()));
   REQUIRE_MESSAGE(r.status == 0, r.output);
-  const std::vector<std::string> settled = {fmt::format("particles.from_run=\"{}\"", prepared.string()),
-                                            "particles.from_run_velocity=\"zero\"",
-                                            "particles.agglomerate.select=\"nearest\"", "vibration.start=\"rest\""};
+  std::vector<std::string> settled = {fmt::format("particles.from_run=\"{}\"", prepared.string()),
+                                      "particles.from_run_velocity=\"zero\"", "particles.agglomerate.select=\"nearest\"",
+                                      "vibration.start=\"rest\"", "particles.agglomerate.centre_index=[4,4,4]"};
+  settled.insert(settled.end(), small.begin(), small.end());
   const dem::Scene scene = dem::load_scene_file(scene_file("paper.toml"), settled);
-  // Every particle at rest; 33 cohesive; they are the 33 nearest the centre particle's new position.
+  // Every particle at rest; 33 cohesive; they are the 33 nearest the centre particle's new
+  // position (lattice index (4, 4, 4): id 4 + 8 (4 + 8 4) = 292).
   std::vector<std::pair<double, std::uint32_t>> by_distance;
-  const dem::Vec3 centre = scene.particles[2184].position_m;
+  const dem::Vec3 centre = scene.particles[292].position_m;
+  CHECK(centre.z < 4.4e-4);  // it has moved down from the lattice's 4.5 d
   for (std::uint32_t i = 0; i < scene.particles.size(); ++i) {
     CHECK(dem::norm(scene.particles[i].velocity_m_per_s) == 0.0);
     by_distance.emplace_back(
@@ -206,7 +217,7 @@ TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where
   }
   // The bonds at t = 0 are exactly the agglomerate pairs within the bond's range.
   const dem::System system(scene);
-  const double rupture = jkr_rupture_overlap(scene);
+  const double rupture = jkr_rupture_overlap(scene, 1);
   Pairs expected;
   for (std::uint32_t i = 0; i < scene.particles.size(); ++i)
     for (std::uint32_t j = i + 1; j < scene.particles.size(); ++j) {
@@ -215,6 +226,7 @@ TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where
                                                        scene.x_length_m, scene.y_length_m));
       if (1e-4 - r_ij > rupture) expected.emplace_back(i, j);
     }
+  CHECK(expected.size() > 20);  // a collapsed bed touches: not an empty comparison
   CHECK(initial_bonds(system) == expected);
   // from_run_velocity without from_run is refused with its key.
   try {
