@@ -30,7 +30,9 @@ SAMPLE = 0.005                  # periods
 FIT_FROM = 0.02
 PERIODS_LONG, PERIODS_SHORT = 2.0, 0.5
 FIRST_ID = 1000
-COMMAND = "dem study breakage --synthetic-test-folder"
+# As the study writes it: quoted, the inner quotes not escaped.
+COMMAND = """dem study breakage --set 'particles.from_run="a,b.h5"' --replicas 3"""
+BOTTOM_FIRST = ("lattice", "perturbed")   # protocols generated bottom-first; the others top-first
 
 
 def agglomerate_offsets():
@@ -59,7 +61,7 @@ def rupture_plan(protocol, integrator, phi, replica, bonds, offsets):
     scale = (17.0 / phi) ** 0.5
     for k, (a, b) in enumerate(bonds):
         h = 0.5 * (offsets[a][2] + offsets[b][2])
-        u = (h + 1.5) / 3.0 if protocol == "lattice" else (1.5 - h) / 3.0   # 0 .. 1, first .. last
+        u = (h + 1.5) / 3.0 if protocol in BOTTOM_FIRST else (1.5 - h) / 3.0   # 0 .. 1, first .. last
         t = (0.004 + 0.08 * u) * scale + 0.001 * replica + 0.0003 * (k % 7)
         t = round(t, 6)
         ev = [(t, "ruptured")]
@@ -86,6 +88,19 @@ def largest_cluster(n, edges):
         r = find(x)
         counts[r] = counts.get(r, 0) + 1
     return max(counts.values())
+
+
+def pooled_fit(t, ys, n0):
+    """The study's pooled fit: on the mean curve, the window ending where replicas at N = 1 carry
+    more than 2 % of the mean (dem/analysis/breakage_ensemble.hpp)."""
+    mean = ys.mean(axis=0)
+    share = np.where(ys <= (1 + 1e-9) / n0, ys, 0).mean(axis=0) / mean
+    end = len(t)
+    for i in range(len(t)):
+        if t[i] >= FIT_FROM * (1 - 1e-9) and share[i] > 0.02:
+            end = i + 1
+            break
+    return first_order_fit(t[:end], mean[:end], float("inf"))
 
 
 def first_order_fit(t, y, n0):
@@ -140,7 +155,7 @@ def make_run(folder, protocol, integrator, phi, replica, offsets, bonds):
         spread = 1 + 3 * frac_broken
         kes = []
         for k, (ox, oy, oz) in enumerate(offsets):
-            h = oz / 2.0 if protocol == "lattice" else -oz / 2.0          # -1 .. 1, first .. last
+            h = oz / 2.0 if protocol in BOTTOM_FIRST else -oz / 2.0          # -1 .. 1, first .. last
             arrival = 0.005 + 0.01 * (h + 1)
             ke = amplitude * (1 + 0.1 * (k % 5)) / (1 + math.exp(-(t - arrival) / 0.002)) if t > 0 else 0.0
             v = math.sqrt(2 * ke * SURFACE / MASS)
@@ -179,15 +194,20 @@ def make_run(folder, protocol, integrator, phi, replica, offsets, bonds):
     return row, np.array([r[0] for r in series]), np.array([r[2] for r in series]), truth
 
 
-def make_study(folder, protocols=("lattice", "settled"), phis=(0.01, 5, 10, 17), replicas=3, compare=True):
-    """Writes a small, schema-correct study folder; returns the truth per run_id."""
+def make_study(folder, protocols=("lattice", "perturbed", "settled"), phis=(0.01, 5, 10, 17), replicas=3,
+               compare="perturbed"):
+    """Writes a small, schema-correct study folder (as `dem study breakage` does: the lattice,
+    being deterministic, has one replica); compare: the protocol of the fixed-step comparison
+    at phi = 17, or None. Returns the truth per run_id."""
     os.makedirs(folder, exist_ok=True)
     offsets = agglomerate_offsets()
     bonds = lattice_bonds(offsets)
     assert len(offsets) == 33 and len(bonds) == 60
-    jobs = [(p, "multirate", phi, r) for p in protocols for phi in phis for r in range(replicas)]
+    def count(p):
+        return 1 if p == "lattice" else replicas
+    jobs = [(p, "multirate", phi, r) for p in protocols for phi in phis for r in range(count(p))]
     if compare:
-        jobs += [("lattice", "fixed", 17, r) for r in range(replicas)]
+        jobs += [(compare, "fixed", 17, r) for r in range(count(compare))]
     rows, truth, curves = [], {}, {}
     for p, integ, phi, r in jobs:
         row, t, nb, tr = make_run(folder, p, integ, phi, r, offsets, bonds)
@@ -205,26 +225,31 @@ def make_study(folder, protocols=("lattice", "settled"), phis=(0.01, 5, 10, 17),
         t = runs[0][0]
         ys = np.array([nb for _, nb in runs])
         mean = ys.mean(axis=0)
+        one = len(ys) == 1   # one replica: no interval (NaN bounds), as the study writes it
+        nan = float("nan")
         for crit in ("bonds", "contacts"):
             for k in range(len(t)):
-                mean_rows.append((p, integ, phi, crit, t[k], mean[k], ys[:, k].min(), ys[:, k].max()))
-            kd, c, r2, xs = first_order_fit(t, mean, 33)
+                mean_rows.append((p, integ, phi, crit, t[k], mean[k], nan if one else ys[:, k].min(),
+                                  nan if one else ys[:, k].max()))
+            kd, c, r2, xs = pooled_fit(t, ys, 33)
             per = [first_order_fit(t, y, 33) for y in ys]
             for r, (k_r, c_r, r2_r, xs_r) in enumerate(per):
                 fits.append((p, integ, phi, r, crit, 1, int(k_r == 0), k_r, 0.1, r2_r, xs_r[0], xs_r[-1], len(xs_r),
                              int(ys[r][-1] <= 1.5 / 33), 1, -10.0, -5.0))
-            boot = [first_order_fit(t, ys[rng.integers(0, len(ys), len(ys))].mean(axis=0), 33)[0] for _ in range(200)]
+            boot = [pooled_fit(t, ys[rng.integers(0, len(ys), len(ys))], 33)[0] for _ in range(200)]
             ks = np.array([k_r for k_r, *_ in per])
             finals = ys[:, -1]
-            kin.append((p, integ, phi, crit, len(ys), len(ys), kd, np.percentile(boot, 2.5), np.percentile(boot, 97.5),
-                        r2, xs[0], xs[-1], ks.mean(), ks.min(), ks.max(), np.median([x[2] for x in per]), len(ys),
-                        len(ys), 1, -12.0, -6.0, finals.mean(), finals.min(), finals.max(),
-                        int(np.sum(finals <= (1 + 1e-9) / 33))))
+            lo = (lambda v: nan) if one else (lambda v: v)
+            kin.append((p, integ, phi, crit, len(ys), len(ys), kd, lo(np.percentile(boot, 2.5)),
+                        lo(np.percentile(boot, 97.5)), r2, xs[0], xs[-1], len(xs), ks.mean(), lo(ks.min()),
+                        lo(ks.max()), np.median([x[2] for x in per]), len(ys), len(ys), 1, -12.0, -6.0, nan,
+                        finals.mean(), lo(finals.min()), lo(finals.max()),
+                        int(np.sum(ys.min(axis=1) <= (1 + 1e-9) / 33))))
     with open(os.path.join(folder, "kinetics.csv"), "w") as f:
         f.write("protocol,integrator,phi,criterion,replicas,valid_fits,pooled_k_d,pooled_low,pooled_high,"
-                "pooled_r_squared,pooled_t_first,pooled_t_last,mean_k_d,mean_low,mean_high,median_r_squared,"
-                "first_order_wins,comparisons,pooled_first_order_wins,pooled_aic_first_order,pooled_aic_step,"
-                "final_mean,final_low,final_high,broken_replicas\n")
+                "pooled_r_squared,pooled_t_first,pooled_t_last,pooled_points,mean_k_d,mean_low,mean_high,"
+                "median_r_squared,first_order_wins,comparisons,pooled_first_order_wins,pooled_aic_first_order,"
+                "pooled_aic_step,pooled_step_t_star,final_mean,final_low,final_high,broken_replicas\n")
         for r in kin:
             f.write(",".join(f"{v:.17g}" if isinstance(v, (float, np.floating)) else str(v) for v in r) + "\n")
     with open(os.path.join(folder, "replica_fits.csv"), "w") as f:
@@ -257,9 +282,11 @@ def make_study(folder, protocols=("lattice", "settled"), phis=(0.01, 5, 10, 17),
         f.write("protocol,integrator,criterion,points,slope,slope_stderr,intercept,intercept_stderr,r_squared\n")
         for r in phi_rows:
             f.write(",".join(f"{v:.17g}" if isinstance(v, (float, np.floating)) else str(v) for v in r) + "\n")
-    study = dict(command=COMMAND, wall_seconds=123.5, jobs=2, protocols=";".join(protocols), integrator="multirate",
+    study = dict(command=f'"{COMMAND}"', wall_seconds=123.5, run_seconds_sum=99.0, runs=len(rows),
+                 runs_this_time=len(rows), jobs=2, protocols=";".join(protocols), integrator="multirate",
                  compare_integrator="fixed" if compare else "", compare_phi=17 if compare else "",
-                 compare_protocol="lattice" if compare else "", replicas=replicas,
+                 compare_protocol=compare or "", replicas=replicas, low_phi_limit=2.0, perturbation_m=1e-12,
+                 settling_scene="data/scenes/settling.toml",
                  phi_list=";".join(f"{p:g}" for p in phis), sample_t_star=SAMPLE, fit_from_t_star=FIT_FROM,
                  periods_long=PERIODS_LONG, periods_short=PERIODS_SHORT, n0=33, d_m=D, surface_energy_j_per_m2=GAMMA,
                  particle_mass_kg=MASS, period_s=PERIOD, date="2025-01-01T00:00:00Z")
@@ -350,7 +377,7 @@ def full_study(script, tmp, c):
 
     # survival at times between events: the replica mean of the share not yet ruptured.
     surv = read(os.path.join(out, "bond_survival.csv"))
-    for (p, phi) in (("lattice", 17.0), ("settled", 10.0), ("lattice", 0.01)):
+    for (p, phi) in (("perturbed", 17.0), ("settled", 10.0), ("lattice", 0.01), ("lattice", 17.0)):
         runs = [tr for tr in truth.values() if tr["row"]["protocol"] == p and tr["row"]["integrator"] == "multirate"
                 and tr["row"]["phi"] == phi]
         rows = [r for r in surv if r["protocol"] == p and r["integrator"] == "multirate" and float(r["phi"]) == phi]
@@ -359,13 +386,17 @@ def full_study(script, tmp, c):
             expected = np.mean([np.mean([b["first"] is None or b["first"] > t for b in tr["bonds"]]) for tr in runs])
             c.check(abs(float(r["surviving_fraction"]) - expected) < 1e-12,
                     f"survival {p} phi {phi} t* {t}: {r['surviving_fraction']}, expected {expected}")
-            c.check(float(r["low"]) <= float(r["surviving_fraction"]) + 1e-12 <= float(r["high"]) + 2e-12,
-                    f"survival band at {t} does not contain the mean")
+            if len(runs) == 1:
+                c.check(r["low"] == "nan" and r["high"] == "nan", f"survival {p}: a band from one replica")
+            else:
+                c.check(float(r["low"]) <= float(r["surviving_fraction"]) + 1e-12 <= float(r["high"]) + 2e-12,
+                        f"survival band at {t} does not contain the mean")
         print(f"bond_survival.csv {p} phi {phi}: {len(rows)} times, checked every {max(1, len(rows) // 15)}th")
 
     # event rates: rate x bin width adds up to the mean number of ruptures (and re-formations) per replica.
     rates = read(os.path.join(out, "event_rates.csv"))
-    for (p, integ, phi) in (("lattice", "multirate", 17.0), ("lattice", "fixed", 17.0), ("settled", "multirate", 0.01)):
+    for (p, integ, phi) in (("lattice", "multirate", 17.0), ("perturbed", "fixed", 17.0),
+                            ("settled", "multirate", 0.01)):
         rows = [r for r in rates if (r["protocol"], r["integrator"], float(r["phi"])) == (p, integ, phi)]
         starts = [float(r["t_star_bin_start"]) for r in rows]
         width = starts[1] - starts[0]
@@ -379,24 +410,30 @@ def full_study(script, tmp, c):
                 f"event rates {p} {integ} {phi}: {got_r}/{got_f} events, expected {want_r}/{want_f}")
     print("event_rates.csv: totals match the generator")
 
-    # bottom first: lattice built bottom-first, settled top-first.
+    # bottom first: lattice and perturbed built bottom-first, settled top-first.
     bf = {(r["protocol"], r["integrator"], float(r["phi"])): r for r in read(os.path.join(out, "bottom_first.csv"))}
     for phi in (5.0, 10.0, 17.0):
-        lat, sett = bf[("lattice", "multirate", phi)], bf[("settled", "multirate", phi)]
-        c.check(lat["lower_bonds"] == "66" and lat["upper_bonds"] == "66" and lat["middle_bonds"] == "48",
-                f"phi {phi}: halves {lat['lower_bonds']}/{lat['upper_bonds']}/{lat['middle_bonds']}, expected 66/66/48 (22/22/16 in each of 3 replicas)")
-        runs = [tr for tr in truth.values() if tr["row"]["protocol"] == "lattice" and tr["row"]["integrator"] ==
-                "multirate" and tr["row"]["phi"] == phi]
-        lower = [b["first"] for tr in runs for b in tr["bonds"] if b["height"] < 0]
-        c.check(abs(float(lat["lower_median_first_rupture_t_star"]) - float(np.median(lower))) < 1e-12,
-                f"phi {phi}: lower median {lat['lower_median_first_rupture_t_star']}, expected {np.median(lower)}")
-        c.check(lat["rupture_lower_first"] == "1" and float(lat["rupture_p_lower_first"]) < 1e-6,
-                f"lattice phi {phi}: bottom bonds break first not found (p {lat['rupture_p_lower_first']})")
-        c.check(lat["ke_lower_higher"] == "1" and float(lat["lower_mean_ke_over_surface"]) >
-                float(lat["upper_mean_ke_over_surface"]), f"lattice phi {phi}: bottom KE first not found")
+        for p, halves in (("lattice", ("22", "22", "16")), ("perturbed", ("66", "66", "48"))):
+            b = bf[(p, "multirate", phi)]
+            c.check((b["lower_bonds"], b["upper_bonds"], b["middle_bonds"]) == halves,
+                    f"{p} phi {phi}: halves {b['lower_bonds']}/{b['upper_bonds']}/{b['middle_bonds']}, expected "
+                    f"{'/'.join(halves)} (22/22/16 per replica)")
+            runs = [tr for tr in truth.values() if tr["row"]["protocol"] == p and tr["row"]["integrator"] ==
+                    "multirate" and tr["row"]["phi"] == phi]
+            lower = [b_["first"] for tr in runs for b_ in tr["bonds"] if b_["height"] < 0]
+            upper = [b_["first"] for tr in runs for b_ in tr["bonds"] if b_["height"] > 0]
+            c.check(abs(float(b["lower_median_first_rupture_t_star"]) - float(np.median(lower))) < 1e-12 and
+                    abs(float(b["upper_median_first_rupture_t_star"]) - float(np.median(upper))) < 1e-12,
+                    f"{p} phi {phi}: medians {b['lower_median_first_rupture_t_star']} "
+                    f"{b['upper_median_first_rupture_t_star']}, expected {np.median(lower)} {np.median(upper)}")
+            c.check(b["rupture_lower_first"] == "1" and float(b["rupture_p_lower_first"]) < 1e-6,
+                    f"{p} phi {phi}: bottom bonds break first not found (p {b['rupture_p_lower_first']})")
+            c.check(b["ke_lower_higher"] == "1" and float(b["lower_mean_ke_over_surface"]) >
+                    float(b["upper_mean_ke_over_surface"]), f"{p} phi {phi}: bottom KE first not found")
+        sett = bf[("settled", "multirate", phi)]
         c.check(sett["rupture_lower_first"] == "0" and sett["ke_lower_higher"] == "0" and
                 float(sett["rupture_p_lower_first"]) > 0.5, f"settled phi {phi}: bottom first wrongly found")
-    print("bottom_first.csv: lattice bottom first, settled top first, as generated")
+    print("bottom_first.csv: lattice and perturbed bottom first, settled top first, as generated")
 
     # fixed against multirate: ruptures per bond 1.1 (6 of 60 bonds twice) against 2 (every bond twice).
     comp = read(os.path.join(out, "integrator_comparison.csv"))
@@ -412,7 +449,7 @@ def full_study(script, tmp, c):
 
     # figures
     figs = os.path.join(docs, "figures")
-    expected = ["fixed_vs_multirate.png"] + [f"{stem}_{p}.png" for p in ("lattice", "settled") for stem in
+    expected = ["fixed_vs_multirate.png"] + [f"{stem}_{p}.png" for p in ("lattice", "perturbed", "settled") for stem in
                                               ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "bond_survival",
                                                "event_rates", "bottom_first")]
     for name in expected:
@@ -423,23 +460,28 @@ def full_study(script, tmp, c):
     # reproduction.md
     md = open(os.path.join(docs, "reproduction.md")).read()
     c.check("DESIGN" not in md, "reproduction.md mentions DESIGN")
-    c.check(COMMAND in md and "123.5 s" in md, "the command or the wall time is missing")
-    c.check("| the paper's claim | `lattice` | `settled` |" in md, "the claims table header is missing")
+    c.check(f"`{COMMAND}`" in md and "123.5 s" in md, "the command or the wall time is missing")
+    c.check("| the paper's claim | `lattice` | `perturbed` | `settled` |" in md, "the claims table header is missing")
     claim_rows = [line for line in md.splitlines() if line.startswith("| (")]
     c.check(len(claim_rows) == 6, f"{len(claim_rows)} claim rows, expected 6")
     if len(claim_rows) == 6:
-        c.check(claim_rows[0].count("**holds**") == 2, "claim 1 (intact at phi = 0.01) should hold for both")
-        c.check(claim_rows[1].count("**holds**") == 2, "claim 2 (complete break-up) should hold for both")
+        c.check(claim_rows[0].count("**holds**") == 3, "claim 1 (intact at phi = 0.01) should hold for all three")
+        c.check(claim_rows[1].count("**holds**") == 3, "claim 2 (complete break-up) should hold for all three")
         cells = claim_rows[5].split(" | ")
-        c.check(cells[1].endswith("**holds**") and cells[2].rstrip(" |").endswith("**does not hold**"),
-                f"claim 6 verdicts wrong: {claim_rows[5][-200:]}")
-        c.check(claim_rows[4].count("**holds**") == 2, "claim 5 (KE above the surface energy) should hold for both")
+        c.check(cells[1].endswith("**holds**") and cells[2].endswith("**holds**")
+                and cells[3].rstrip(" |").endswith("**does not hold**"), f"claim 6 verdicts wrong: {claim_rows[5]}")
+        c.check(claim_rows[4].count("**holds**") == 3, "claim 5 (KE above the surface energy) should hold for all")
     kin = {(r["protocol"], r["integrator"], float(r["phi"]), r["criterion"]): r
            for r in read(os.path.join(out, "kinetics.csv"))}
-    for key in (("lattice", "multirate", 17.0, "bonds"), ("settled", "multirate", 5.0, "contacts")):
+    for key in (("perturbed", "multirate", 17.0, "bonds"), ("settled", "multirate", 5.0, "contacts")):
         k = kin[key]
         text = f"{g(float(k['pooled_k_d']))} [{g(float(k['pooled_low']))}, {g(float(k['pooled_high']))}]"
         c.check(text in md, f"pooled k_d {text} of {key} not in reproduction.md")
+    k = kin[("lattice", "multirate", 17.0, "bonds")]   # one replica: the value, no interval
+    c.check(f"| 17 | 1 | {g(float(k['pooled_k_d']))} | {g(float(k['mean_k_d']))} |" in md,
+            "the one-replica lattice row at phi = 17 is not in the kinetics table as value without interval")
+    c.check("Cross-check: the pooled k_d recomputed here from the runs' series.csv (the same model) differs from "
+            "kinetics.csv by at most 0 (relative)" in md, "the pooled k_d recomputed differs from the generator's")
     for r in read(os.path.join(out, "phi_fits.csv")):
         text = f"slope {g(float(r['slope']))} ± {g(float(r['slope_stderr']), 2)}"
         c.check(text in md, f"phi fit '{text}' of {r['protocol']} {r['criterion']} not in reproduction.md")
@@ -450,30 +492,53 @@ def full_study(script, tmp, c):
 
 
 def reduced_study(script, tmp, c):
+    """The lattice alone (one replica), phi = 0.01 and 17, compared with fixed at phi = 17."""
     out, docs = os.path.join(tmp, "small"), os.path.join(tmp, "small_docs")
-    make_study(out, protocols=("lattice",), phis=(0.01, 17), replicas=2, compare=False)
+    make_study(out, protocols=("lattice",), phis=(0.01, 17), replicas=2, compare="lattice")
     p = run_report(script, out, docs)
     c.check(p.returncode == 0, f"reduced study: exit status {p.returncode}: {p.stderr[-2000:]}")
     if p.returncode != 0:
         return
     figs = os.path.join(docs, "figures")
-    for name in ("fig5_lattice.png", "fig3_lattice.png", "fixed_vs_multirate.png"):
+    for name in ("fig5_lattice.png", "fig3_lattice.png"):
         c.check(not os.path.exists(os.path.join(figs, name)), f"reduced study: {name} drawn without its data")
-    for name in ("fig2_lattice.png", "fig4_lattice.png", "fig6_lattice.png", "fig7_lattice.png"):
+    for name in ("fig2_lattice.png", "fig4_lattice.png", "fig6_lattice.png", "fig7_lattice.png",
+                 "fixed_vs_multirate.png"):
         c.check(is_png(os.path.join(figs, name)), f"reduced study: {name} missing")
-    c.check(not os.path.exists(os.path.join(out, "integrator_comparison.csv")),
-            "reduced study: integrator_comparison.csv written without a comparison integrator")
     md = open(os.path.join(docs, "reproduction.md")).read()
     c.check("`figures/fig5_lattice.png`: not drawn: phi = 5 was not run" in md, "reduced study: fig5 skip not reported")
-    c.check("`figures/fixed_vs_multirate.png`: not drawn" in md, "reduced study: comparison skip not reported")
-    c.check("Not run: the study ran no comparison integrator." in md, "reduced study: no comparison section note")
+    c.check("`figures/fig3_lattice.png`: not drawn: phi = 10 was not run" in md, "reduced study: fig3 skip not reported")
     claim4 = next((line for line in md.splitlines() if line.startswith("| (4)")), "")
     c.check("**not tested**" in claim4, f"reduced study: claim 4 with 2 phi should be not tested: {claim4[-120:]}")
-    print("reduced study: skipped figures reported, claim 4 not tested")
+    c.check("Verdict: **not decidable from intervals**" in md, "reduced study: one replica each, yet a verdict")
+    comp = read(os.path.join(out, "integrator_comparison.csv"))
+    rpb = next(r for r in comp if r["quantity"] == "ruptures per bond")
+    c.check(rpb["cis_overlap"] == "" and rpb["main_low"] == "nan" and abs(float(rpb["bias_percent"]) -
+            100 * 0.9 / 1.1) < 1e-9, f"reduced study: one-replica comparison row {rpb}")
+    print("reduced study: skipped figures reported, claim 4 not tested, one-replica comparison undecided")
+
+
+def bare_study(script, tmp, c):
+    """One protocol, no comparison integrator."""
+    out, docs = os.path.join(tmp, "bare"), os.path.join(tmp, "bare_docs")
+    make_study(out, protocols=("settled",), phis=(0.01, 17), replicas=2, compare=None)
+    p = run_report(script, out, docs)
+    c.check(p.returncode == 0, f"bare study: exit status {p.returncode}: {p.stderr[-2000:]}")
+    if p.returncode != 0:
+        return
+    c.check(not os.path.exists(os.path.join(docs, "figures", "fixed_vs_multirate.png")),
+            "bare study: fixed_vs_multirate.png drawn without a comparison integrator")
+    c.check(not os.path.exists(os.path.join(out, "integrator_comparison.csv")),
+            "bare study: integrator_comparison.csv written without a comparison integrator")
+    md = open(os.path.join(docs, "reproduction.md")).read()
+    c.check("`figures/fixed_vs_multirate.png`: not drawn: the study ran no comparison integrator" in md,
+            "bare study: comparison skip not reported")
+    c.check("Not run: the study ran no comparison integrator." in md, "bare study: no comparison section note")
+    print("bare study: no comparison, said so")
 
 
 def broken_folder(script, tmp, c):
-    out = os.path.join(tmp, "small")
+    out = os.path.join(tmp, "bare")
     docs = os.path.join(tmp, "refused_docs")
     victim = sorted(os.listdir(os.path.join(out, "runs")))[0]
     os.remove(os.path.join(out, "runs", victim, "agglomerate.csv"))
@@ -496,6 +561,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         full_study(script, tmp, c)
         reduced_study(script, tmp, c)
+        bare_study(script, tmp, c)
         broken_folder(script, tmp, c)
     if c.failures:
         print(f"{len(c.failures)} of {c.count} checks failed:")

@@ -49,16 +49,23 @@ R2_FIRST_ORDER = 0.9        # claim 3: pooled R^2 at least this ...
 R2_LINEAR = 0.9             # claim 4: ln k_d against phi at least this R^2, >= 3 points, slope CI > 0
 P_VALUE = 0.05              # claim 6: one-sided Mann-Whitney p below this
 BROKEN_TOL = 1e-9           # N/N0 <= (1 + tol)/N0 is "broken" (one particle)
+MEAN_FLOOR_SHARE = 0.02     # the study's pooled window ends where replicas at N = 1 carry more than
+                            # this share of the mean curve (dem/analysis/breakage_ensemble.hpp)
 
-PROTOCOL_MEANING = {
-    "lattice": "the paper's scene as written: a perfect simple cubic lattice at exact contact, the wall "
-               "at full speed at t = 0",
-    "perturbed": "the same lattice with every position displaced by about 1e-12 m (seeded per replica): "
-                 "symmetry breaking far below every energy scale, all agglomerate bonds present at t = 0",
-    "settled": "the bed first settled under gravity on a wall at rest; the 33 particles nearest the bed's "
-               "centre particle then become the agglomerate, bonded where they touch; the wall starts at "
-               "rest at its lowest point",
-}
+def protocol_meaning(name, study):
+    n0 = study.get("n0", "N0")
+    size = study.get("perturbation_m", "").strip()
+    size = f"about {g(fnum(size))} m" if finite(fnum(size)) else "a tiny amount"
+    settling = study.get("settling_scene", "").strip()
+    return {
+        "lattice": "the paper's scene as written: a perfect simple cubic lattice at exact contact, the wall at "
+                   "full speed at t = 0 (deterministic, so one replica)",
+        "perturbed": f"the same lattice with every position displaced by {size} (seeded per replica): symmetry "
+                     "breaking far below every energy scale, all agglomerate bonds present at t = 0",
+        "settled": f"the bed first settled under gravity on a wall at rest{f' (`{settling}`)' if settling else ''}; "
+                   f"the {g(fnum(n0))} particles nearest the bed's centre particle then become the agglomerate, "
+                   "bonded where they touch; the wall starts at rest at its lowest point",
+    }.get(name, "(no description in this script)")
 INTEGRATOR_WHY = {
     "multirate": "it sub-steps the JKR pairs adaptively inside the bed's step and locates every bond "
                  "formation and rupture as an event, so the bond physics does not depend on the step "
@@ -71,7 +78,6 @@ INTEGRATOR_WHY = {
 }
 
 REQUIRED = {
-    "study.csv": ["key", "value"],
     "runs.csv": ["run_id", "protocol", "integrator", "phi", "replica", "n0", "periods", "wall_s"],
     "kinetics.csv": ["protocol", "integrator", "phi", "criterion", "replicas", "pooled_k_d", "pooled_low",
                      "pooled_high", "pooled_r_squared", "pooled_t_first", "pooled_t_last", "mean_k_d",
@@ -169,10 +175,10 @@ def boot_mean(x, *key):
         nan = np.full(shape, NAN) if shape else NAN
         return nan, nan, nan
     mean = x.mean(axis=0)
-    if r < 2:
+    if r < 2:  # one replica says nothing about the spread between replicas: no interval
         if x.ndim == 1:
-            return float(mean), float(mean), float(mean)
-        return mean, mean.copy(), mean.copy()
+            return float(mean), NAN, NAN
+        return mean, np.full(mean.shape, NAN), np.full(mean.shape, NAN)
     weights = rng_for(*key).multinomial(r, np.full(r, 1.0 / r), size=BOOTSTRAP) / r
     means = weights @ x.reshape(r, -1)
     q = 100.0 * (1.0 - LEVEL) / 2.0
@@ -233,6 +239,48 @@ def first_order_fit(t, y, fit_from, n0):
     return float(-slope), float(c)
 
 
+def pooled_first_order(t, y, fit_from, n0):
+    """The study's pooled fit (dem/analysis/breakage_ensemble.hpp): the first-order model on the
+    replica-mean curve of y (replicas x samples), its window ending at the first sample at or
+    after fit_from where the replicas at N = 1 carry more than MEAN_FLOOR_SHARE of the mean."""
+    y = np.asarray(y, float)
+    floor = (1 + BROKEN_TOL) / n0
+    mean = y.mean(axis=0)
+    share = np.where(y <= floor, y, 0.0).mean(axis=0) / mean
+    end = len(t)
+    for i in range(len(t)):
+        if t[i] < fit_from * (1 - 1e-9):
+            continue
+        if share[i] > MEAN_FLOOR_SHARE:
+            end = i + 1
+            break
+    return first_order_fit(t[:end], mean[:end], fit_from, float("inf"))[0]
+
+
+def lower_or_value(x, lo):
+    """The lower bound of an interval, or the value itself when there is none (one replica)."""
+    return lo if finite(lo) else x
+
+
+def read_study(path):
+    """study.csv as key -> value. Read line by line: a value runs to the end of its line (the
+    command line may hold quotes and commas), surrounding double quotes removed."""
+    with open(path) as f:
+        lines = f.read().splitlines()
+    if not lines or lines[0].strip() != "key,value":
+        raise InputError(f"{path}: the first line is not 'key,value'")
+    out = {}
+    for line in lines[1:]:
+        if not line.strip():
+            continue
+        key, _, value = line.partition(",")
+        value = value.strip()
+        if len(value) >= 2 and value[0] == value[-1] == '"':
+            value = value[1:-1].replace('""', '"')
+        out[key.strip()] = value
+    return out
+
+
 def read_csv(path, columns):
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
@@ -271,14 +319,14 @@ def slug(s):
 def load_index(out):
     if not os.path.isdir(out):
         raise InputError(f"{out}: no such folder (the output folder of `dem study breakage`)")
-    missing = [n for n in REQUIRED if not os.path.isfile(os.path.join(out, n))]
+    missing = [n for n in ["study.csv", *REQUIRED] if not os.path.isfile(os.path.join(out, n))]
     if missing:
         raise InputError(f"{out} lacks {', '.join(missing)}: not a complete `dem study breakage` output folder")
     tables = {n: read_csv(os.path.join(out, n), cols) for n, cols in REQUIRED.items()}
     for n, cols in OPTIONAL.items():
         p = os.path.join(out, n)
         tables[n] = read_csv(p, cols) if os.path.isfile(p) else None
-    study = {r["key"]: r["value"] for r in tables["study.csv"]}
+    study = read_study(os.path.join(out, "study.csv"))
     for key in ("d_m", "period_s", "n0"):
         if not finite(fnum(study.get(key))):
             raise InputError(f"{out}/study.csv: no numeric value for '{key}'")
@@ -661,7 +709,7 @@ class Report:
                 ya, yb = on_grid(a, attr, grid), on_grid(b, attr, grid)
 
                 def pooled(y, grid=grid):
-                    return first_order_fit(grid, y.mean(axis=0), self.fit_from, self.n0)[0]
+                    return pooled_first_order(grid, y, self.fit_from, self.n0)
                 bias = boot_ratio_percent(ya, yb, pooled, "kd_bias", p, phi, crit)
                 res["quantities"].append(self._quantity(f"pooled k_d by {crit} (per period)", va, vb, bias))
                 fa = [fnum(ka[c]) if ka else NAN for c in ("final_mean", "final_low", "final_high")]
@@ -683,17 +731,19 @@ class Report:
             mb_, lb_, hb_ = (np.interp(grid, gb, v) for v in (mb, lb, hb))
             diff = np.abs(mb_ - ma_)
             k = int(np.argmax(diff))
+            banded = np.isfinite(la_).all() and np.isfinite(lb_).all()
             overlap = (lb_ <= ha_ + 1e-12) & (la_ <= hb_ + 1e-12)
-            res["survival"] = dict(max_diff=float(diff[k]), at=float(grid[k]), overlap_share=float(overlap.mean()),
-                                   overlap=bool(overlap.all()), main_at=float(ma_[k]), compare_at=float(mb_[k]))
             res["quantities"].append(dict(name="survival of the initial bonds: largest absolute difference",
                                           main=(float(ma_[k]), float(la_[k]), float(ha_[k])),
                                           compare=(float(mb_[k]), float(lb_[k]), float(hb_[k])),
-                                          overlap=bool(overlap.all()),
+                                          overlap=bool(overlap.all()) if banded else None,
                                           bias=(100.0 * (mb_[k] - ma_[k]) / ma_[k] if ma_[k] else NAN, NAN, NAN),
-                                          note=f"at t* = {g(grid[k])}; bands overlap at "
-                                               f"{g(100 * overlap.mean())} % of the samples"))
-            res["agree"] = all(q["overlap"] for q in res["quantities"])
+                                          note=f"{g(float(diff[k]))} at t* = {g(grid[k])}"
+                                               + (f"; bands overlap at {g(100 * overlap.mean())} % of the samples"
+                                                  if banded else "; no bands (one replica)")))
+            judged = [q["overlap"] for q in res["quantities"] if q["overlap"] is not None]
+            res["agree"] = all(judged) if judged else None
+            res["unjudged"] = [q for q in res["quantities"] if q["overlap"] is None]
             rows.append(res)
         self.comparison = rows
         with open(self.out_path("integrator_comparison.csv"), "w") as f:
@@ -703,15 +753,19 @@ class Report:
                 for q in res["quantities"]:
                     f.write(",".join([res["protocol"], g(res["phi"], 10), f"\"{q['name']}\"", self.main,
                                       *(w17(float(v)) for v in q["main"]), self.compare,
-                                      *(w17(float(v)) for v in q["compare"]), "1" if q["overlap"] else "0",
+                                      *(w17(float(v)) for v in q["compare"]),
+                                      {True: "1", False: "0", None: ""}[q["overlap"]],
                                       *(w17(float(v)) for v in q["bias"]), f"\"{q.get('note', '')}\""]) + "\n")
 
     @staticmethod
     def _quantity(name, a, b, bias):
         a = tuple(float(v) for v in a)
         b = tuple(float(v) for v in b)
-        overlap = (finite(a[1]) and finite(b[1]) and a[1] <= b[2] + 1e-15 and b[1] <= a[2] + 1e-15)
-        return dict(name=name, main=a, compare=b, overlap=bool(overlap), bias=bias)
+        if not all(finite(v) for v in (a[1], a[2], b[1], b[2])):
+            overlap = None  # one replica on a side: no interval to judge by
+        else:
+            overlap = bool(a[1] <= b[2] + 1e-15 and b[1] <= a[2] + 1e-15)
+        return dict(name=name, main=a, compare=b, overlap=overlap, bias=bias)
 
     # ---- the claims ----
     def breakup_phis(self, protocol):
@@ -744,9 +798,9 @@ class Report:
         kb, kc = self.kin(protocol, 0.01, "bonds"), self.kin(protocol, 0.01, "contacts")
         fb = [fnum(kb[c]) for c in ("final_mean", "final_low", "final_high")] if kb else [NAN] * 3
         fc = [fnum(kc[c]) for c in ("final_mean", "final_low", "final_high")] if kc else [NAN] * 3
-        intact = finite(fb[1]) and fb[1] > INTACT_LOW
+        intact = finite(fb[0]) and lower_or_value(fb[0], fb[1]) > INTACT_LOW
         rel = boot_mean([r.rel_height_change for r in runs], "enbloc", protocol)
-        en_bloc = finite(rel[2]) and rel[2] < EN_BLOC_D
+        en_bloc = finite(rel[0]) and (rel[2] if finite(rel[2]) else rel[0]) < EN_BLOC_D
         grid = common_grid(runs)
         com = on_grid(runs, "com", grid)
         mean, lo, hi = boot_mean(com, "com001", protocol)
@@ -784,8 +838,10 @@ class Report:
             n, k = int(fnum(kb["replicas"])), int(fnum(kb["broken_replicas"]))
             lo, hi = clopper_pearson(k, n)
             kc_n = int(fnum(kc["broken_replicas"])) if kc else None
-            parts.append(f"phi {g(phi)}: {k}/{n} broken by bonds [{g(lo)}, {g(hi)}]"
-                         + (f", {kc_n}/{n} by contacts" if kc else ""))
+            runs = self.group(protocol, phi)
+            at_end = sum(1 for r in runs if r.bonds[-1] <= (1 + BROKEN_TOL) / r.n0)
+            parts.append(f"phi {g(phi)}: {k}/{n} reach N = 1 by bonds [{g(lo)}, {g(hi)}]"
+                         + (f", {kc_n}/{n} by contacts" if kc else "") + f"; {at_end}/{len(runs)} at N = 1 at the end")
             oks.append(k == n if n else False)
         if not parts:
             return (f"no phi >= {g(BREAKUP_PHI)} run", "not tested")
@@ -799,10 +855,11 @@ class Report:
                 continue
             k, r2 = fnum(kb["pooled_k_d"]), fnum(kb["pooled_r_squared"])
             wins, comp = fnum(kb["first_order_wins"]), fnum(kb["comparisons"])
-            pw = kb.get("pooled_first_order_wins", "")
+            pw = fnum(kb.get("pooled_first_order_wins", ""))
+            pooled_says = {1.0: "yes", 0.0: "no"}.get(pw, "no comparison") if finite(pw) else None
             parts.append(f"phi {g(phi)}: pooled k_d {ci(k, fnum(kb['pooled_low']), fnum(kb['pooled_high']))}, "
                          f"R^2 {g(r2)}, first order beats the step model in {g(wins)}/{g(comp)} replicas"
-                         + (f" (pooled: {'yes' if fnum(pw) == 1 else 'no'})" if pw not in ("", None) else ""))
+                         + (f" (on the mean curve: {pooled_says})" if pooled_says else ""))
             oks.append(finite(k) and k > 0 and finite(r2) and r2 >= R2_FIRST_ORDER and finite(wins)
                        and finite(comp) and comp > 0 and wins > comp / 2)
         if not parts:
@@ -852,7 +909,7 @@ class Report:
         for phi in self.phis(protocol):
             runs = self.group(protocol, phi)
             mx = boot_mean([float(np.nanmax(r.ke)) for r in runs], "kemax", protocol, phi)
-            if lowest is None and finite(mx[1]) and mx[1] > 1.0:
+            if lowest is None and finite(mx[0]) and lower_or_value(mx[0], mx[1]) > 1.0:
                 lowest = phi
             if phi < BREAKUP_PHI - 1e-9:
                 continue
@@ -860,7 +917,7 @@ class Report:
             above = sum(1 for r in runs if r.max_particle_ke > 1.0)
             parts.append(f"phi {g(phi)}: max over t* of the mean KE/(4 pi d^2 gamma) {ci(*mx)}, max particle "
                          f"KE/(pi d^2 gamma) {ci(*pm)} (above 1 in {above}/{len(runs)} replicas)")
-            mean_ok = finite(mx[1]) and mx[1] > 1.0
+            mean_ok = finite(mx[0]) and lower_or_value(mx[0], mx[1]) > 1.0
             part_ok = above == len(runs)
             oks.append((mean_ok, part_ok))
         if not parts:
@@ -1228,11 +1285,21 @@ class Report:
                  "or computed from that folder; only the paper's own statements are quoted as claims.\n")
         L.append("## What was run\n")
         L.append(f"- Command: `{st.get('command', '(not recorded)')}`")
-        L.append(f"- Total wall time: {g(wall, 6)} s ({g(wall / 3600)} h) with {st.get('jobs', '?')} job(s); the runs' own "
-                 f"wall times add up to {g(run_wall)} s. Date: {st.get('date', '(not recorded)')}.")
-        L.append(f"- {len(self.runs)} runs; replicas per protocol and phi: {st.get('replicas', '?')}; phi values: "
-                 f"{', '.join(g(p) for p in sorted({r.phi for r in self.runs}))}; "
-                 f"{sv('periods_long')} periods at phi <= 2, {sv('periods_short')} above; sampled every "
+        this_time = st.get("runs_this_time", "").strip()
+        reused = (f" ({this_time} of the {st.get('runs', len(self.runs))} runs were run by it, the others reused "
+                  "from an earlier invocation)") if this_time and this_time != st.get("runs", "") else ""
+        L.append(f"- Wall time of the study command: {g(wall, 6)} s ({g(wall / 3600)} h) with {st.get('jobs', '?')} "
+                 f"job(s){reused}; the runs' own wall times add up to {g(run_wall, 6)} s. Date: "
+                 f"{st.get('date', '(not recorded)')}.")
+        reps = []
+        for p in self.protocols:
+            counts = sorted({len(self.group(p, phi)) for phi in self.phis(p)})
+            if counts:
+                reps.append(f"`{p}` {counts[0]}" + (f" to {counts[-1]}" if counts[-1] != counts[0] else ""))
+        limit = sv("low_phi_limit") if st.get("low_phi_limit", "").strip() else "the study's low-phi limit"
+        L.append(f"- {len(self.runs)} runs; replicas per phi: {', '.join(reps)} (the study's setting: "
+                 f"{sv('replicas')}); phi values: {', '.join(g(p) for p in sorted({r.phi for r in self.runs}))}; "
+                 f"{sv('periods_long')} periods at phi <= {limit}, {sv('periods_short')} above; sampled every "
                  f"{sv('sample_t_star')} periods; first-order fits from t* = {g(self.fit_from)} (the paper's "
                  f"section 3.3). N0 = {self.n0}, d = {g(self.d)} m, surface energy "
                  f"{sv('surface_energy_j_per_m2')} J/m^2, particle mass {sv('particle_mass_kg')} kg, "
@@ -1242,12 +1309,13 @@ class Report:
                     f"phi = {sv('compare_phi')} (section \"Fixed against multirate\")." if self.compare else ""))
         L.append("- Protocols (initial states):")
         for p in self.protocols:
-            L.append(f"  - `{p}`: {PROTOCOL_MEANING.get(p, '(no description in this script)')}.")
+            L.append(f"  - `{p}`: {protocol_meaning(p, st)}.")
         L.append("")
         L.append("N is the largest cluster of agglomerate particles, by JKR bonds (\"bonds\") and by geometric "
                  "contact r <= d (\"contacts\", the paper's criterion); docs/physics.md, \"Clusters\". Intervals "
                  f"are {g(100 * LEVEL)} % bootstrap intervals over replicas ({BOOTSTRAP} resamples) unless said "
-                 "otherwise; with few replicas they are rough.\n")
+                 "otherwise; with few replicas they are rough, and with one replica there is none (the value alone is "
+                 "given, and the verdict rules below compare the value itself).\n")
         # claims
         L.append("## The paper's claims against the results\n")
         L.append("Verdict rules (`holds` / `partly` / `does not hold`; `not tested` when the data is absent); "
@@ -1322,7 +1390,7 @@ class Report:
                               f"{k['broken_replicas']}/{k['replicas']}"]
                     runs = self.group(p, phi)
                     grid = common_grid(runs)
-                    mine = first_order_fit(grid, on_grid(runs, crit, grid).mean(axis=0), self.fit_from, self.n0)[0]
+                    mine = pooled_first_order(grid, on_grid(runs, crit, grid), self.fit_from, self.n0)
                     theirs = fnum(k["pooled_k_d"])
                     if finite(mine) and finite(theirs):
                         max_dev = max(max_dev, abs(mine - theirs) / max(abs(theirs), 1e-300) if theirs else abs(mine))
@@ -1406,14 +1474,19 @@ class Report:
             for q in res["quantities"]:
                 note = f" ({q['note']})" if q.get("note") else ""
                 L.append(f"| {q['name']}{note} | {ci(*q['main'])} | {ci(*q['compare'])} | "
-                         f"{'yes' if q['overlap'] else 'no'} | {ci(*q['bias'])} |")
-            disagree = [q for q in res["quantities"] if not q["overlap"]]
-            if res["agree"]:
+                         f"{ {True: 'yes', False: 'no', None: 'no interval'}[q['overlap']] } | {ci(*q['bias'])} |")
+            disagree = [q for q in res["quantities"] if q["overlap"] is False]
+            unjudged = "".join(f" {q['name']}: no interval (one replica on a side), difference "
+                               f"{ci(*q['bias'])} %." for q in res["unjudged"])
+            if res["agree"] is None:
+                L.append("\nVerdict: **not decidable from intervals**: one replica on a side gives no interval."
+                         + unjudged + "\n")
+            elif res["agree"]:
                 L.append(f"\nVerdict: **the two integrators agree** within their {g(100 * LEVEL)} % intervals on "
-                         "every quantity above.\n")
+                         "every quantity with intervals." + unjudged + "\n")
             else:
                 L.append("\nVerdict: **they differ** in " + "; ".join(
-                    f"{q['name']} (bias {ci(*q['bias'])} %)" for q in disagree) + ".\n")
+                    f"{q['name']} (bias {ci(*q['bias'])} %)" for q in disagree) + "." + unjudged + "\n")
         # causes
         L.append("## Causes of the differences\n")
         L.append("What the runs show, measured (main integrator; replica means with 95 % intervals). Largest drop: "
