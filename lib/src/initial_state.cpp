@@ -46,7 +46,18 @@ void import_initial_state(Scene& scene, const std::string& run_file) {
     const std::uint32_t i = id[k];
     if (i >= n || seen[i]) fail(fmt::format("its checkpoint lists particle id {} twice or out of range", i));
     seen[i] = true;
-    const Vec3 x = position[k], v = velocity[k];
+    Vec3 x = position[k];
+    const Vec3 v = velocity[k];
+    // The engine wraps x and y into the periodic box only at neighbour rebuilds: a checkpoint
+    // may hold a particle a little outside [0, L). Its periodic image inside is the same state.
+    // Beyond one box length it is not drift but another box: refused below.
+    if (x.x >= -scene.x_length_m && x.x < 2.0 * scene.x_length_m && x.y >= -scene.y_length_m &&
+        x.y < 2.0 * scene.y_length_m) {
+      x.x -= scene.x_length_m * std::floor(x.x / scene.x_length_m);
+      x.y -= scene.y_length_m * std::floor(x.y / scene.y_length_m);
+      if (x.x >= scene.x_length_m) x.x = 0.0;  // -1e-20 wraps to L in round-off
+      if (x.y >= scene.y_length_m) x.y = 0.0;
+    }
     if (!(x.x >= 0.0 && x.x < scene.x_length_m && x.y >= 0.0 && x.y < scene.y_length_m && x.z < z_top) ||
         !std::isfinite(x.z) || !std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
       fail(fmt::format("particle {} at ({}, {}, {}) m with velocity ({}, {}, {}) m/s does not fit this scene's box "
