@@ -64,27 +64,38 @@ add_test(NAME paper_scene_short_run_h5py
 add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)
 
-# `dem study breakage` end to end on two phi values, the fits checked against numpy
-# (tests/check_breakage_study.py). --fit-from 0: the window includes the first shock, so
-# that k_d is not 0 and the comparison has something to compare.
+# `dem study breakage` end to end, reduced: the 8 x 8 x 8 bed, phi 10 and 30, 2 replicas of
+# the perturbed and settled protocols and a fixed-step comparison ensemble, 0.02 periods;
+# the settled beds prepared for 12.5 ms with restitution 0.3 (so that they settle in that
+# time). --fit-from 0: the window includes the first shock, so that k_d is not 0 and the
+# comparison with numpy has something to compare (tests/check_breakage_study.py).
 set(DEM_BREAKAGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/breakage_study)
-add_test(NAME study_breakage_short
-         COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --phi 10,30 --periods 0.02
-                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR} --jobs 2
-                 --plot ${PROJECT_SOURCE_DIR}/tools/plot_breakage.py)
+set(DEM_SMALL_BED --set "particles.lattice.counts=[8,8,8]" --set domain.x_length=8e-4 --set domain.y_length=8e-4)
+set(DEM_BREAKAGE_ARGS study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml
+    --settling-scene ${PROJECT_SOURCE_DIR}/data/scenes/settling.toml
+    --protocol perturbed,settled --phi 10,30 --replicas 2 --periods 0.02 --sample 0.002 --fit-from 0
+    --compare-integrator fixed --compare-protocol perturbed --compare-phi 10 --bootstrap 500
+    ${DEM_SMALL_BED} --set "particles.agglomerate.centre_index=[4,4,4]"
+    --set-settling "particles.lattice.counts=[8,8,8]" --set-settling domain.x_length=8e-4
+    --set-settling domain.y_length=8e-4 --set-settling contact.linear.restitution=0.3 --set-settling run.time=0.0125)
+add_test(NAME study_breakage_reduced
+         COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR} --jobs 2
+                 --docs ${DEM_BREAKAGE_DIR}/docs --report ${PROJECT_SOURCE_DIR}/tools/report_breakage.py)
 # The same, one run at a time: the threads share nothing, so the files are identical.
 add_test(NAME study_breakage_serial
-         COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --phi 10,30 --periods 0.02
-                 --sample 0.001 --fit-from 0 --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --plot "")
-set_tests_properties(study_breakage_short study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study)
-foreach(file breakage_series.csv breakage_fits.csv breakage_events.csv)
-  add_test(NAME study_breakage_threads_${file}
-           COMMAND ${CMAKE_COMMAND} -E compare_files ${DEM_BREAKAGE_DIR}/${file} ${DEM_BREAKAGE_DIR}_serial/${file})
-  set_tests_properties(study_breakage_threads_${file} PROPERTIES FIXTURES_REQUIRED breakage_study)
-endforeach()
-add_test(NAME study_breakage_short_check
-         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR} 0 33 0.02)
-set_tests_properties(study_breakage_short_check PROPERTIES FIXTURES_REQUIRED breakage_study)
+         COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --report "")
+set_tests_properties(study_breakage_reduced study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study RUN_SERIAL TRUE)
+# Run again on its own folder, the study finds every run done and computes nothing new.
+add_test(NAME study_breakage_resume
+         COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR} --jobs 2 --report "")
+set_tests_properties(study_breakage_resume PROPERTIES FIXTURES_REQUIRED breakage_study
+                     PASS_REGULAR_EXPRESSION "10 runs: 10 done before, 0 to run")
+add_test(NAME study_breakage_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR}
+                 ${DEM_BREAKAGE_DIR}_serial)
+set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study)
+# The report stage alone, on a generated study with known answers.
+add_test(NAME report_breakage_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_report_breakage.py)
 
 # The validation scenes of data/scenes/ run through `dem run`, their files checked with h5py.
 foreach(case binary_collision jkr_head_on wall_bounce)

@@ -184,17 +184,28 @@ TEST_CASE("dem study breakage refuses a bad phi or option before running anythin
   const fs::path dir = scratch_dir() / "breakage_refused";
   fs::remove_all(dir);
   // The bad value is the last of the list: it must be found before the first run.
-  const Result bad_phi = run("study breakage --scene " + quote(scene.string()) + " --phi 5,-1 --periods 0.01 --plot '' --out-dir " +
+  const Result bad_phi = run("study breakage --scene " + quote(scene.string()) + " --phi 5,-1 --periods 0.01 --report '' --out-dir " +
                              quote(dir.string()));
   CAPTURE(bad_phi.output);
   CHECK(bad_phi.status == 2);
   CHECK(bad_phi.output.find("vibration.phi") != std::string::npos);
-  CHECK(bad_phi.output.find("phi 5:") == std::string::npos);  // no run was started
-  CHECK_FALSE(fs::exists(dir / "breakage.md"));
-  const Result bad_key = run("study breakage --scene " + quote(scene.string()) + " --set vibration.phii=3 --plot '' --out-dir " +
+  CHECK(bad_phi.output.find("[1/") == std::string::npos);  // no run was started
+  CHECK(bad_phi.output.find("preparing") == std::string::npos);  // nor a preparation
+  CHECK_FALSE(fs::exists(dir / "kinetics.csv"));
+  const Result bad_key = run("study breakage --scene " + quote(scene.string()) + " --set vibration.phii=3 --report '' --out-dir " +
                              quote(dir.string()));
   CHECK(bad_key.status == 2);
   CHECK(bad_key.output.find("did you mean `vibration.phi`") != std::string::npos);
-  CHECK(run("study breakage --periods 0 --plot '' --out-dir " + quote(dir.string())).status == 2);
-  CHECK_FALSE(fs::exists(dir / "breakage.md"));
+  CHECK(run("study breakage --periods 0 --report '' --out-dir " + quote(dir.string())).status == 2);
+  CHECK(run("study breakage --protocol poured --report '' --out-dir " + quote(dir.string())).status == 2);
+  // A bad key of the settled protocol's preparation, too, before anything runs.
+  const Result bad_settling = run("study breakage --scene " + quote(scene.string()) +
+                                  " --protocol settled --settling-scene " +
+                                  quote((scene.parent_path() / "settling.toml").string()) +
+                                  " --set-settling run.tim=1 --report '' --out-dir " + quote(dir.string()));
+  CAPTURE(bad_settling.output);
+  CHECK(bad_settling.status == 2);
+  CHECK(bad_settling.output.find("run.tim") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "prepared"));
+  CHECK_FALSE(fs::exists(dir / "kinetics.csv"));
 }

@@ -4,6 +4,7 @@ add_library(dem_app
   bench_command.cpp
   study_command.cpp
   breakage_study.cpp
+  breakage_kinetics.cpp
   reference_problems.cpp
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,269 +1,487 @@
-// `dem study breakage`: the paper's section 3.3. The paper's scene is run at each energy
-// ratio phi; the largest cluster N/N0 (by bonds and by geometric contact), the agglomerate's
-// kinetic energy and the bed's height are sampled every `sample_t_star` periods; the
-// first-order rate constant k_d is fitted to ln(N/N0) from t* = 0.02 until the agglomerate
-// is fully broken (dem/analysis/breakage_rate.hpp), and ln k_d to phi. Every bond event of
-// every run goes to the event log. Writes, in the report folder:
-//   breakage.md            the fits, per phi and against phi
-//   breakage_series.csv    phi, t*, N/N0 by bonds and by contacts, KE / (4 pi d^2 gamma), COM / d
-//   breakage_fits.csv      phi, criterion (bonds | contacts), k_d and its standard error, window, R^2
-//   breakage_events.csv    phi, t, t*, i, j, kind (formed | ruptured), overlap, normal velocity
-//   breakage.png           (tools/plot_breakage.py) the paper's Figs. 2, 6 and 7
+// `dem study breakage`: the paper's question as an ensemble study. For every initial-state
+// protocol (docs/scene.md, "Initial-state protocols"), every phi and every replica (replicas
+// differ only by the seed of the protocol's perturbation) the paper's scene is run with the
+// study's integrator, plus one comparison ensemble with another integrator at one phi. Each
+// run's samples and bond events go, through the run layer (dem/integrators/run_loop.hpp), to
+// an observer that writes OUT/runs/ID/ (series.csv, events.csv, agglomerate.csv, run.csv);
+// a run whose folder exists is complete and is skipped, so an interrupted study run again
+// resumes where it stopped. The `settled` protocol's beds are prepared first, one `dem run
+// data/scenes/settling.toml` child process per seed (OUT/prepared/). Then the kinetics over
+// the replicas (breakage_kinetics.cpp) and the report (tools/report_breakage.py: figures and
+// docs/reproduction.md). docs/breakage.md describes the files.
+#include "breakage_study.hpp"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fmt/format.h>
 #include <fstream>
+#include <map>
 #include <mutex>
+#include <numbers>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <thread>
-#include <unistd.h>
-#include <utility>
 #include <vector>
 
 #include "commands.hpp"
-#include "dem/analysis/breakage_rate.hpp"
 #include "dem/integrators/integrator.hpp"
+#include "dem/integrators/run_loop.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/observables.hpp"
+#include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "progress_line.hpp"
+
+extern char** environ;
 
 namespace dem {
 
+namespace fs = std::filesystem;
+using breakage::RunSpec;
+
 namespace {
 
-namespace fs = std::filesystem;
-using analysis::BreakageFit;
+// Position perturbation of the `perturbed` protocol: 1e-12 m is 1e-8 d, 1e-3 of the JKR
+// equilibrium overlap and far below the bed's gravitational overlaps (about 1e-10 m).
+constexpr double kPerturbation_m = 1e-12;
 
-struct SeriesPoint {
-  double t_star, bonds, contacts, ke, com;
-};
+std::string number(double x) { return fmt::format("{}", x); }
 
-struct PhiRun {
-  double phi = 0.0;
-  std::vector<SeriesPoint> series;
-  std::vector<graph::BondEvent> events;
-  BreakageFit by_bonds, by_contacts;
-  double period_s = 0.0;
-  std::size_t n0 = 0;
-  double seconds = 0.0;
-};
+bool known_protocol(const std::string& p) { return p == "lattice" || p == "perturbed" || p == "settled"; }
 
-std::vector<std::string> with_phi(const BreakageStudyRequest& request, double phi) {
+fs::path prepared_file(const fs::path& out, std::uint64_t seed) {
+  return out / "prepared" / fmt::format("settled_{}.h5", seed);
+}
+
+// The scene overrides of one run: its protocol, phi, length and integrator.
+std::vector<std::string> run_overrides(const BreakageStudyRequest& request, const RunSpec& run, const fs::path& out) {
   std::vector<std::string> o = request.overrides;
-  o.push_back(fmt::format("vibration.phi={}", phi));
-  o.push_back(fmt::format("run.periods={}", request.periods));
+  if (run.protocol == "perturbed") {
+    o.push_back(fmt::format("particles.lattice.jitter={}", kPerturbation_m));
+    o.push_back(fmt::format("particles.lattice.seed={}", run.seed));
+  } else if (run.protocol == "settled") {
+    o.push_back(fmt::format("particles.from_run=\"{}\"", prepared_file(out, run.seed).string()));
+    o.push_back("particles.from_run_velocity=\"zero\"");
+    o.push_back("particles.agglomerate.select=\"nearest\"");
+    o.push_back("vibration.start=\"rest\"");
+  }
+  o.push_back(fmt::format("vibration.phi={}", run.phi));
+  o.push_back(fmt::format("run.periods={}", run.periods));
+  o.push_back(fmt::format("integrator.kind=\"{}\"", run.integrator));
   return o;
 }
 
 // What the study needs of a scene beyond what the loader checks.
-Scene study_scene(const BreakageStudyRequest& request, double phi) {
-  Scene scene = load_scene_file(request.scene_path, with_phi(request, phi));
+void check_study_scene(const Scene& scene, const std::string& path) {
   if (!scene.vibration || scene.vibration->frequency_hz <= 0.0)
-    throw SceneError(request.scene_path, "vibration", "the breakage study needs a vibrating wall");
+    throw SceneError(path, "vibration", "the breakage study needs a vibrating wall");
   std::size_t cohesive = 0;
   for (const ParticleSpec& p : scene.particles) cohesive += scene.materials[p.material].cohesive ? 1 : 0;
   if (cohesive < 2 || !scene.jkr)
-    throw SceneError(request.scene_path, "particles.agglomerate", "the breakage study needs an agglomerate");
-  return scene;
+    throw SceneError(path, "particles.agglomerate", "the breakage study needs an agglomerate");
 }
 
-PhiRun run_phi(const BreakageStudyRequest& request, const Scene& scene, double phi, bool show_progress) {
+// Runs `argv` as a child process with stdout and stderr to `log`; returns its exit status.
+int run_child(const std::vector<std::string>& argv, const fs::path& log) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  const int spawned = posix_spawn(&pid, args[0], &actions, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (spawned != 0) return 127;
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) return 127;
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// Runs work(k) for k = 0 .. count-1 on `jobs` threads (each k once, in increasing order of
+// start); the work items share nothing.
+template <class Work>
+void on_threads(std::size_t count, unsigned jobs, Work&& work) {
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t k = next++; k < count; k = next++) work(k);
+  };
+  std::vector<std::thread> threads;
+  for (unsigned t = 1; t < std::min<std::size_t>(jobs, count); ++t) threads.emplace_back(worker);
+  worker();
+  for (std::thread& t : threads) t.join();
+}
+
+// The observer of one run: the series, the agglomerate's particles and the bond events, in
+// memory until the run ends (a few MB at most).
+class RunRecorder final : public RunObserver {
+ public:
+  explicit RunRecorder(const Scene& scene) : period_s_(1.0 / scene.vibration->frequency_hz) {
+    const Material* m = scene.cohesive_material();
+    particle_mass_kg_ = m->mass_kg();
+    surface_j_ = std::numbers::pi * m->diameter_m * m->diameter_m * m->surface_energy_j_per_m2;
+    x_length_ = scene.x_length_m;
+    y_length_ = scene.y_length_m;
+  }
+  void on_sample(const System& system, std::span<const graph::BondEvent> new_events) override {
+    const Sample s = measure(system);
+    series_ += fmt::format("{:.9g},{:.17g},{:.17g},{:.17g},{},{:.9g},{:.9g}\n", s.t_star, s.t_s,
+                           s.cluster_fraction_bonds, s.cluster_fraction_contacts, s.bond_count,
+                           s.ke_agglomerate_over_surface, s.com_z_over_d);
+    for (const graph::BondEvent& e : new_events)
+      events_ += fmt::format("{:.17g},{:.9g},{},{},{},{:.9g},{:.9g}\n", e.time_s, e.time_s / period_s_, e.i, e.j,
+                             e.kind == graph::BondEventKind::formed ? "formed" : "ruptured", e.overlap_m,
+                             e.normal_velocity_m_per_s);
+    event_count_ += new_events.size();
+    // The agglomerate's particles, x and y unwrapped to the periodic image nearest the first
+    // one, so that the agglomerate is in one piece however it drifts.
+    const ParticleArrays& p = system.particles();
+    const auto& members = system.cohesive_particles();
+    const Vec3 anchor = p.position[members.front()];
+    for (std::uint32_t k : members) {
+      const Vec3 x = anchor + minimum_image(p.position[k] - anchor, x_length_, y_length_);
+      const Vec3 v = p.velocity[k];
+      const double ke = 0.5 * particle_mass_kg_ * norm_squared(v) / surface_j_;
+      agglomerate_ += fmt::format("{:.9g},{},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{:.6g},{:.6g}\n", s.t_star, p.id[k],
+                                  x.x, x.y, x.z, v.x, v.y, v.z, ke);
+    }
+    last_ = s;
+  }
+  void write(const fs::path& dir) const {
+    std::ofstream(dir / "series.csv") << "t_star,t_s,cluster_fraction_bonds,cluster_fraction_contacts,bond_count,"
+                                         "ke_agglomerate_over_surface,com_z_over_d\n"
+                                      << series_;
+    std::ofstream(dir / "events.csv") << "t_s,t_star,i,j,kind,overlap_m,normal_velocity_m_per_s\n" << events_;
+    std::ofstream(dir / "agglomerate.csv")
+        << "t_star,id,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,ke_over_surface\n"
+        << agglomerate_;
+  }
+  const Sample& last() const { return last_; }
+  std::size_t event_count() const { return event_count_; }
+
+ private:
+  double period_s_, particle_mass_kg_ = 0.0, surface_j_ = 0.0, x_length_ = 0.0, y_length_ = 0.0;
+  std::string series_, events_, agglomerate_;
+  std::size_t event_count_ = 0;
+  Sample last_;
+};
+
+// The settings a completed run was made with: a run folder is reused only when they match.
+std::string settings_of(const BreakageStudyRequest& request, const RunSpec& run, const fs::path& out) {
+  std::string s = fmt::format("sample_t_star={}", request.sample_t_star);
+  for (const std::string& o : run_overrides(request, run, out)) s += ";" + o;
+  return s;
+}
+
+struct RunOutcome {
+  double wall_s = 0.0;
+  std::size_t events = 0;
+  double final_bonds = 0.0, final_contacts = 0.0;
+  std::size_t n0 = 0;
+};
+
+// One run, start to end, its folder written whole (a temporary folder renamed at the end).
+RunOutcome run_one(const BreakageStudyRequest& request, const RunSpec& run, const Scene& scene, const fs::path& out) {
   const auto start = std::chrono::steady_clock::now();
   System system(scene);
   auto integrator = make_integrator(scene, system);
-  PhiRun run;
-  run.phi = phi;
-  run.period_s = 1.0 / scene.vibration->frequency_hz;
-  run.n0 = system.cohesive_particles().size();
-  const double dt_sample = request.sample_t_star * run.period_s;
-  const auto samples = static_cast<long>(std::floor(scene.end_time_s / dt_sample * (1.0 + 1e-12)));
-  for (long k = 0; k <= samples; ++k) {
-    const double t = static_cast<double>(k) * dt_sample;
-    while (integrator->advance_to(system, t, 1'000'000) > 0) {
+  RunRecorder recorder(scene);
+  RunLoop loop(system, *integrator, request.sample_t_star / scene.vibration->frequency_hz, scene.end_time_s);
+  loop.add_observer(recorder);
+  loop.run_to_end();
+  RunOutcome o;
+  o.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  o.events = recorder.event_count();
+  o.final_bonds = recorder.last().cluster_fraction_bonds;
+  o.final_contacts = recorder.last().cluster_fraction_contacts;
+  o.n0 = system.cohesive_particles().size();
+  const fs::path dir = out / "runs" / run.id();
+  const fs::path tmp = out / "runs" / ("." + run.id() + ".partial");
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  recorder.write(tmp);
+  std::ofstream(tmp / "run.csv") << "key,value\n"
+                                 << "protocol," << run.protocol << "\nintegrator," << run.integrator << "\nphi,"
+                                 << number(run.phi) << "\nreplica," << run.replica << "\nseed," << run.seed
+                                 << "\nperiods," << number(run.periods) << "\nn0," << o.n0 << "\nwall_s,"
+                                 << fmt::format("{:.3f}", o.wall_s) << "\nevents," << o.events << "\nsteps,"
+                                 << integrator->stats().macro_steps << "\n";
+  std::ofstream(tmp / "settings.txt") << settings_of(request, run, out) << "\n";
+  fs::rename(tmp, dir);
+  return o;
+}
+
+std::vector<RunSpec> plan(const BreakageStudyRequest& request) {
+  std::vector<RunSpec> runs;
+  auto add = [&](const std::string& protocol, const std::string& integrator, double phi) {
+    // The lattice has no perturbation: its replicas would be identical, so it has one.
+    const unsigned replicas = protocol == "lattice" ? 1u : request.replicas;
+    for (unsigned r = 0; r < replicas; ++r) {
+      RunSpec s;
+      s.protocol = protocol;
+      s.integrator = integrator;
+      s.phi = phi;
+      s.replica = r;
+      s.seed = protocol == "lattice" ? 0 : r + 1;
+      s.periods = phi <= request.low_phi_limit ? request.periods_low_phi : request.periods;
+      runs.push_back(s);
     }
-    const Sample s = measure(system);
-    run.series.push_back({s.t_star, s.cluster_fraction_bonds, s.cluster_fraction_contacts,
-                          s.ke_agglomerate_over_surface, s.com_z_over_d});
-    if (show_progress)
-      std::fprintf(stderr, "\rphi %g: t* = %.3f of %.3f", phi, s.t_star, scene.end_time_s / run.period_s);
-  }
-  if (show_progress) std::fprintf(stderr, "\r\033[K");
-  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  run.events.assign(system.bonds()->events().begin(), system.bonds()->events().end());
-  analysis::BreakageFitOptions options;
-  options.fit_from_t_star = request.fit_from_t_star;
-  // Fully broken: the largest cluster holds one particle (1/N0, with round-off room).
-  options.broken_fraction = (1.0 + 1e-9) / static_cast<double>(run.n0);
-  std::vector<double> t, bonds, contacts;
-  for (const SeriesPoint& p : run.series) {
-    t.push_back(p.t_star);
-    bonds.push_back(p.bonds);
-    contacts.push_back(p.contacts);
-  }
-  run.by_bonds = analysis::fit_breakage_rate(t, bonds, options);
-  run.by_contacts = analysis::fit_breakage_rate(t, contacts, options);
-  return run;
+  };
+  for (const std::string& p : request.protocols)
+    for (double phi : request.phi) add(p, request.integrator, phi);
+  if (!request.compare_integrator.empty() && request.compare_integrator != request.integrator)
+    add(request.compare_protocol, request.compare_integrator, request.compare_phi);
+  return runs;
 }
 
-std::string describe(const BreakageFit& f) {
-  if (!f.valid) return "no fit (" + f.reason + ")";
-  if (f.constant) return "0 (N constant)";
-  return fmt::format("{:.4g} ± {:.2g}", f.k_d, f.k_d_stderr);
-}
-
-std::string window(const BreakageFit& f) {
-  if (!f.valid) return "";
-  return fmt::format("{:.3f} .. {:.3f}{}", f.t_star_first, f.t_star_last, f.reached_broken ? " (broken)" : "");
-}
-
-std::string against_phi(const std::vector<PhiRun>& runs, bool bonds) {
-  std::vector<double> phi;
-  std::vector<BreakageFit> fits;
-  for (const PhiRun& r : runs) {
-    phi.push_back(r.phi);
-    fits.push_back(bonds ? r.by_bonds : r.by_contacts);
-  }
-  try {
-    const analysis::LineFit line = analysis::fit_rate_against_phi(phi, fits);
-    return fmt::format("ln k_d = {:.4g} + {:.4g} phi (slope ± {:.2g}, R^2 = {:.3f}, {} values of phi): k_0 = {:.4g}",
-                       line.intercept, line.slope, line.slope_stderr, line.r_squared, line.points,
-                       std::exp(line.intercept));
-  } catch (const std::invalid_argument&) {
-    return "no fit: fewer than 2 values of phi with a positive k_d";
-  }
-}
-
-void write_report(const BreakageStudyRequest& request, const std::vector<PhiRun>& runs, const fs::path& dir) {
-  std::ofstream md(dir / "breakage.md");
-  md << "# Breakage of the agglomerate against the energy ratio phi\n\n"
-     << "Written by `dem study breakage";
-  for (const std::string& o : request.overrides) md << " --set " << o;
-  md << fmt::format(" --periods {} --sample {} --fit-from {}`", request.periods, request.sample_t_star,
-                    request.fit_from_t_star)
-     << " on `" << request.scene_path << "`. Each run starts from the scene's initial state; N is the largest "
-        "cluster of agglomerate particles, by JKR bonds (the bond network) and by geometric contact r <= d (the "
-        "paper's criterion), N0 = "
-     << (runs.empty() ? 0 : runs.front().n0)
-     << ". k_d is the least-squares slope of -ln(N/N0) against t* = t/T from t* = " << request.fit_from_t_star
-     << " until the first sample with N = 1 (\"broken\") or the end of the run, with its standard error; the "
-        "paper (section 3.3) fits the same model and finds ln k_d linear in phi.\n\n"
-     << "| phi | wall s | bond events | N/N0 by bonds at end | k_d by bonds | window t* | R^2 | N/N0 by contacts at "
-        "end | k_d by contacts | window t* | R^2 |\n"
-     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
-  for (const PhiRun& r : runs) {
-    const SeriesPoint& last = r.series.back();
-    md << fmt::format("| {} | {:.1f} | {} | {:.3f} | {} | {} | {} | {:.3f} | {} | {} | {} |\n", r.phi, r.seconds,
-                      r.events.size(), last.bonds, describe(r.by_bonds), window(r.by_bonds),
-                      r.by_bonds.valid && !r.by_bonds.constant ? fmt::format("{:.3f}", r.by_bonds.r_squared) : "", last.contacts,
-                      describe(r.by_contacts), window(r.by_contacts),
-                      r.by_contacts.valid && !r.by_contacts.constant ? fmt::format("{:.3f}", r.by_contacts.r_squared) : "");
-  }
-  md << "\nAgainst phi, over the runs with a positive k_d:\n\n"
-     << "- by bonds: " << against_phi(runs, true) << "\n"
-     << "- by contacts: " << against_phi(runs, false) << "\n\n"
-     << "Files: `breakage_series.csv` (every sample), `breakage_events.csv` (every bond event of every run), "
-        "`breakage.png` (tools/plot_breakage.py: the agglomerate's kinetic energy, ln N/N0 with the fits, k_d "
-        "against phi).\n";
-
-  std::ofstream series(dir / "breakage_series.csv");
-  series << "phi,t_star,cluster_fraction_bonds,cluster_fraction_contacts,ke_agglomerate_over_surface,com_z_over_d\n";
-  for (const PhiRun& r : runs)
-    for (const SeriesPoint& p : r.series)
-      series << fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", r.phi, p.t_star, p.bonds, p.contacts, p.ke, p.com);
-
-  std::ofstream fits(dir / "breakage_fits.csv");
-  fits << "phi,criterion,valid,k_d,k_d_stderr,intercept,r_squared,t_star_first,t_star_last,points,reached_broken,constant\n";
-  for (const PhiRun& r : runs)
-    for (const auto& [name, f] : {std::pair<const char*, const BreakageFit*>{"bonds", &r.by_bonds}, {"contacts", &r.by_contacts}})
-      fits << fmt::format("{},{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{}\n", r.phi, name, f->valid ? 1 : 0,
-                          f->k_d, f->k_d_stderr, f->intercept, f->r_squared, f->t_star_first, f->t_star_last, f->points,
-                          f->reached_broken ? 1 : 0, f->constant ? 1 : 0);
-
-  std::ofstream events(dir / "breakage_events.csv");
-  events << "phi,t_s,t_star,i,j,kind,overlap_m,normal_velocity_m_per_s\n";
-  for (const PhiRun& r : runs)
-    for (const graph::BondEvent& e : r.events)
-      events << fmt::format("{},{:.17g},{:.17g},{},{},{},{:.17g},{:.17g}\n", r.phi, e.time_s, e.time_s / r.period_s, e.i, e.j,
-                            e.kind == graph::BondEventKind::formed ? "formed" : "ruptured", e.overlap_m,
-                            e.normal_velocity_m_per_s);
+std::string joined(const std::vector<std::string>& v, const char* sep) {
+  std::string s;
+  for (const std::string& x : v) s += (s.empty() ? "" : sep) + x;
+  return s;
 }
 
 }  // namespace
 
+std::string RunSpec::id() const {
+  return fmt::format("{}-{}-phi{}-r{}", protocol, integrator, number(phi), replica);
+}
+
 int breakage_study_command(const BreakageStudyRequest& request) {
-  if (request.phi.empty() || request.periods <= 0.0 || request.sample_t_star <= 0.0 || request.fit_from_t_star < 0.0) {
-    std::fprintf(stderr, "dem study breakage: --phi needs at least one value; --periods and --sample must be > 0, "
-                         "--fit-from >= 0\n");
+  const auto study_start = std::chrono::steady_clock::now();
+  auto refuse = [](const std::string& why) {
+    std::fprintf(stderr, "dem study breakage: %s\n", why.c_str());
     return 2;
-  }
-  const fs::path dir(request.report_dir);
+  };
+  if (request.phi.empty()) return refuse("--phi needs at least one value");
+  if (!(request.periods > 0.0) || !(request.periods_low_phi > 0.0) || !(request.sample_t_star > 0.0) ||
+      !(request.fit_from_t_star >= 0.0))
+    return refuse("--periods, --periods-low-phi and --sample must be > 0, --fit-from >= 0");
+  if (request.replicas < 1) return refuse("--replicas must be at least 1");
+  if (request.protocols.empty()) return refuse("--protocol needs at least one of lattice, perturbed, settled");
+  for (const std::string& p : request.protocols)
+    if (!known_protocol(p)) return refuse(fmt::format("unknown protocol '{}': expected lattice, perturbed or settled", p));
+  for (const std::string& k : {request.integrator, request.compare_integrator})
+    if (!k.empty() && k != "fixed" && k != "multirate" && k != "hybrid")
+      return refuse(fmt::format("unknown integrator '{}': expected fixed, multirate or hybrid", k));
+  if (!request.compare_integrator.empty() && !known_protocol(request.compare_protocol))
+    return refuse(fmt::format("unknown --compare-protocol '{}'", request.compare_protocol));
+
+  const fs::path out(request.out_dir);
   std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) {
-    std::fprintf(stderr, "dem study breakage: cannot use %s as the report folder\n", request.report_dir.c_str());
-    return 1;
-  }
-  const unsigned jobs = std::max(1u, std::min<unsigned>(request.jobs, static_cast<unsigned>(request.phi.size())));
-  // One progress line is readable; several runs at once print a line each as they end.
-  const bool show_progress = jobs == 1 && ::isatty(STDERR_FILENO) != 0;
-  std::vector<Scene> scenes;
+  fs::create_directories(out / "runs", ec);
+  if (ec || !fs::is_directory(out / "runs"))
+    return std::fprintf(stderr, "dem study breakage: cannot use %s as the study's folder\n", out.c_str()), 1;
+  const std::vector<RunSpec> runs = plan(request);
+
+  // 0. Bad input is found before any work: every run's scene and the preparation's, the
+  // settled runs without their prepared state (which does not exist yet).
   try {
-    // Every scene is loaded before the first run: a typo in the last one must not cost the
-    // others, and the threads need no HDF5 (particles.from_run reads a file; the HDF5
-    // library is not built thread-safe).
-    for (double phi : request.phi) scenes.push_back(study_scene(request, phi));
+    std::vector<std::string> checked;
+    for (const RunSpec& r : runs) {
+      std::vector<std::string> o;
+      for (const std::string& x : run_overrides(request, r, out))
+        if (x.rfind("particles.from_run", 0) != 0) o.push_back(x);
+      std::string key;
+      for (const std::string& x : o) key += x + ";";
+      if (std::find(checked.begin(), checked.end(), key) != checked.end()) continue;
+      checked.push_back(key);
+      check_study_scene(load_scene_file(request.scene_path, o), request.scene_path);
+    }
+    if (std::any_of(runs.begin(), runs.end(), [](const RunSpec& r) { return r.protocol == "settled"; }))
+      (void)load_scene_file(request.settling_scene, request.settling_overrides);
   } catch (const SceneError& e) {
     std::fprintf(stderr, "dem: %s\n", e.what());
     return 2;
   }
-  // The runs share nothing (no global state): `jobs` threads take the values of phi in turn.
-  std::vector<PhiRun> runs(request.phi.size());
-  std::vector<std::string> failures(request.phi.size());
-  std::atomic<std::size_t> next{0};
-  std::mutex print;
-  auto worker = [&] {
-    for (std::size_t k = next++; k < request.phi.size(); k = next++) {
-      try {
-        runs[k] = run_phi(request, scenes[k], request.phi[k], show_progress);
-      } catch (const std::exception& e) {  // NumericalError, or a SceneError of System
-        failures[k] = e.what();
-        const std::lock_guard<std::mutex> lock(print);
-        std::fprintf(stderr, "dem study breakage: phi %g: %s\n", request.phi[k], e.what());
+
+  // 1. The settled protocol's beds, one child `dem run` per seed not yet prepared.
+  std::vector<std::uint64_t> seeds;
+  for (const RunSpec& r : runs)
+    if (r.protocol == "settled" && std::find(seeds.begin(), seeds.end(), r.seed) == seeds.end()) seeds.push_back(r.seed);
+  std::vector<std::uint64_t> to_prepare;
+  for (std::uint64_t s : seeds)
+    if (!fs::exists(prepared_file(out, s))) to_prepare.push_back(s);
+  if (!to_prepare.empty()) {
+    fs::create_directories(out / "prepared");
+    std::printf("preparing %zu settled beds (%s, %d at once)\n", to_prepare.size(), request.settling_scene.c_str(),
+                static_cast<int>(std::min<std::size_t>(request.jobs, to_prepare.size())));
+    std::fflush(stdout);
+    std::vector<int> status(to_prepare.size(), 0);
+    on_threads(to_prepare.size(), request.jobs, [&](std::size_t k) {
+      const fs::path target = prepared_file(out, to_prepare[k]);
+      const fs::path partial = target.string() + ".partial.h5";
+      std::vector<std::string> argv = {fs::read_symlink("/proc/self/exe").string(), "run", request.settling_scene,
+                                       "--quiet", "--out", partial.string(), "--set",
+                                       fmt::format("particles.lattice.seed={}", to_prepare[k])};
+      for (const std::string& o : request.settling_overrides) {
+        argv.push_back("--set");
+        argv.push_back(o);
+      }
+      fs::remove(partial);
+      status[k] = run_child(argv, target.string() + ".log");
+      if (status[k] == 0) fs::rename(partial, target);
+    });
+    for (std::size_t k = 0; k < to_prepare.size(); ++k)
+      if (status[k] != 0) {
+        std::fprintf(stderr, "dem study breakage: the preparation of seed %llu failed (exit %d): see %s.log\n",
+                     static_cast<unsigned long long>(to_prepare[k]), status[k],
+                     prepared_file(out, to_prepare[k]).c_str());
+        return status[k] == 2 ? 2 : 1;
+      }
+  }
+
+  // 2. Every scene, in this thread (particles.from_run reads HDF5, which is not built
+  // thread-safe), before the first run: a bad key is exit 2 before any work. A run whose
+  // folder exists is done; one made with other settings is refused.
+  std::vector<Scene> scenes(runs.size());
+  std::vector<bool> done(runs.size(), false);
+  try {
+    for (std::size_t k = 0; k < runs.size(); ++k) {
+      const fs::path dir = out / "runs" / runs[k].id();
+      if (fs::exists(dir / "run.csv")) {
+        std::ifstream in(dir / "settings.txt");
+        std::string settings;
+        std::getline(in, settings);
+        if (settings != settings_of(request, runs[k], out))
+          return refuse(fmt::format("{} was made with other settings ({}); use another --out-dir or remove it",
+                                    dir.string(), settings));
+        done[k] = true;
         continue;
       }
-      const PhiRun& r = runs[k];
-      const std::lock_guard<std::mutex> lock(print);
-      std::printf("phi %g: %zu bond events, N/N0 at end %.3f (bonds) %.3f (contacts); k_d %s (bonds), %s (contacts); %.1f s\n",
-                  r.phi, r.events.size(), r.series.back().bonds, r.series.back().contacts, describe(r.by_bonds).c_str(),
-                  describe(r.by_contacts).c_str(), r.seconds);
-      std::fflush(stdout);
+      scenes[k] = load_scene_file(request.scene_path, run_overrides(request, runs[k], out));
+      check_study_scene(scenes[k], request.scene_path);
     }
-  };
-  std::vector<std::thread> threads;
-  for (unsigned t = 1; t < jobs; ++t) threads.emplace_back(worker);
-  worker();
-  for (std::thread& t : threads) t.join();
-  for (std::size_t k = 0; k < failures.size(); ++k)
+  } catch (const SceneError& e) {
+    std::fprintf(stderr, "dem: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    return refuse(e.what());
+  }
+  const std::size_t todo = static_cast<std::size_t>(std::count(done.begin(), done.end(), false));
+  std::printf("%zu runs: %zu done before, %zu to run on %u threads\n", runs.size(), runs.size() - todo, todo,
+              request.jobs);
+  std::fflush(stdout);
+
+  // 3. The runs; they share nothing (no global state).
+  std::vector<std::size_t> order;
+  for (std::size_t k = 0; k < runs.size(); ++k)
+    if (!done[k]) order.push_back(k);
+  std::vector<std::string> failures(runs.size());
+  std::mutex print;
+  std::size_t finished = 0;
+  ProgressLine progress(true);
+  on_threads(order.size(), request.jobs, [&](std::size_t n) {
+    const std::size_t k = order[n];
+    const RunSpec& run = runs[k];
+    RunOutcome o;
+    try {
+      o = run_one(request, run, scenes[k], out);
+    } catch (const std::exception& e) {  // NumericalError, a SceneError of System, a full disk
+      failures[k] = e.what();
+      const std::lock_guard<std::mutex> lock(print);
+      progress.finish();
+      std::fprintf(stderr, "dem study breakage: %s: %s\n", run.id().c_str(), e.what());
+      return;
+    }
+    scenes[k] = Scene{};  // its memory back
+    const std::lock_guard<std::mutex> lock(print);
+    ++finished;
+    progress.finish();
+    std::printf("[%zu/%zu] %s: %zu bond events, N/N0 at end %.3f (bonds) %.3f (contacts), %.1f s\n", finished,
+                order.size(), run.id().c_str(), o.events, o.final_bonds, o.final_contacts, o.wall_s);
+    std::fflush(stdout);
+    progress.update([&] {
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - study_start).count();
+      return fmt::format("{} of {} runs, {:.0f} s, ETA {:.0f} s", finished, order.size(), elapsed,
+                         elapsed / static_cast<double>(finished) * static_cast<double>(order.size() - finished));
+    });
+  });
+  progress.finish();
+  for (std::size_t k = 0; k < runs.size(); ++k)
     if (!failures[k].empty()) {
-      std::fprintf(stderr, "dem study breakage: no report: the run at phi %g failed\n", request.phi[k]);
+      std::fprintf(stderr, "dem study breakage: no report: %s failed (the other runs are kept; run the study again)\n",
+                   runs[k].id().c_str());
       return 1;
     }
-  write_report(request, runs, dir);
-  std::printf("against phi, by bonds: %s\n", against_phi(runs, true).c_str());
-  std::printf("against phi, by contacts: %s\n", against_phi(runs, false).c_str());
-  std::printf("wrote %s, breakage_series.csv, breakage_fits.csv, breakage_events.csv\n", (dir / "breakage.md").string().c_str());
-  if (!request.plot_script.empty()) {
-    const std::string plot = fmt::format("/usr/bin/python3 {} {} {}", request.plot_script, dir.string(),
-                                         (dir / "breakage.png").string());
-    if (std::system(plot.c_str()) != 0) {
-      std::fprintf(stderr, "dem study breakage: the plot failed (%s)\n", plot.c_str());
+
+  // 4. The index of the runs, the kinetics, the study's own record, then the report.
+  {
+    std::ofstream index(out / "runs.csv");
+    index << "run_id,protocol,integrator,phi,replica,seed,n0,periods,wall_s,events,final_bonds,final_contacts\n";
+    for (const RunSpec& r : runs) {
+      const breakage::Table info = breakage::read_table((out / "runs" / r.id() / "run.csv").string());
+      std::map<std::string, std::string> kv;
+      for (const auto& row : info.rows)
+        if (row.size() >= 2) kv[row[0]] = row[1];
+      const breakage::Table series = breakage::read_table((out / "runs" / r.id() / "series.csv").string());
+      const auto bonds = series.numbers("cluster_fraction_bonds");
+      const auto contacts = series.numbers("cluster_fraction_contacts");
+      index << fmt::format("{},{},{},{},{},{},{},{},{},{},{:.9g},{:.9g}\n", r.id(), r.protocol, r.integrator,
+                           number(r.phi), r.replica, r.seed, kv["n0"], number(r.periods), kv["wall_s"], kv["events"],
+                           bonds.back(), contacts.back());
+    }
+  }
+  breakage::KineticsOptions kinetics;
+  kinetics.fit_from_t_star = request.fit_from_t_star;
+  kinetics.bootstrap_samples = request.bootstrap_samples;
+  if (!breakage::write_kinetics(out.string(), runs, kinetics)) return 1;
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - study_start).count();
+  {
+    // What the report needs to know of the study; the material constants of the first run.
+    const Scene scene = load_scene_file(request.scene_path, request.overrides);
+    const Material* m = scene.cohesive_material();
+    std::vector<std::string> phis;
+    for (double p : request.phi) phis.push_back(number(p));
+    double run_seconds = 0.0;
+    const breakage::Table index = breakage::read_table((out / "runs.csv").string());
+    for (double s : index.numbers("wall_s")) run_seconds += s;
+    const std::time_t now = std::time(nullptr);
+    char date[32];
+    std::strftime(date, sizeof date, "%Y-%m-%d", std::gmtime(&now));
+    std::ofstream info(out / "study.csv");
+    info << "key,value\n"
+         << "command,\"" << request.command_line << "\"\n"
+         << fmt::format("wall_seconds,{:.1f}\n", wall_s) << fmt::format("run_seconds_sum,{:.1f}\n", run_seconds)
+         << "runs," << runs.size() << "\nruns_this_time," << todo << "\njobs," << request.jobs << "\nprotocols,"
+         << joined(request.protocols, ";") << "\nintegrator," << request.integrator << "\ncompare_integrator,"
+         << request.compare_integrator << "\ncompare_phi,"
+         << (request.compare_integrator.empty() ? "" : number(request.compare_phi)) << "\ncompare_protocol,"
+         << (request.compare_integrator.empty() ? "" : request.compare_protocol) << "\nreplicas," << request.replicas
+         << "\nphi_list," << joined(phis, ";") << "\nsample_t_star," << number(request.sample_t_star)
+         << "\nfit_from_t_star," << number(request.fit_from_t_star) << "\nlow_phi_limit,"
+         << number(request.low_phi_limit) << "\nperiods_long," << number(request.periods_low_phi)
+         << "\nperiods_short," << number(request.periods) << "\nperturbation_m," << number(kPerturbation_m)
+         << "\nsettling_scene," << request.settling_scene << "\nn0,"
+         << index.numbers("n0").front() << "\nd_m," << number(m->diameter_m) << "\nsurface_energy_j_per_m2,"
+         << number(m->surface_energy_j_per_m2) << "\nparticle_mass_kg," << fmt::format("{:.9g}", m->mass_kg())
+         << "\nperiod_s," << number(1.0 / scene.vibration->frequency_hz) << "\ndate," << date << "\n";
+  }
+  std::printf("study: %zu runs (%zu this time) in %.0f s; wrote %s (runs.csv, kinetics.csv, replica_fits.csv, "
+              "mean_series.csv, phi_fits.csv, study.csv)\n",
+              runs.size(), todo, wall_s, out.c_str());
+  if (!request.report_script.empty()) {
+    const int status = run_child({"/usr/bin/python3", request.report_script, out.string(), request.docs_dir},
+                                 out / "report.log");
+    std::ifstream log(out / "report.log");
+    std::printf("%s", std::string(std::istreambuf_iterator<char>(log), {}).c_str());
+    if (status != 0) {
+      std::fprintf(stderr, "dem study breakage: the report failed (%s, exit %d)\n", request.report_script.c_str(),
+                   status);
       return 1;
     }
   }

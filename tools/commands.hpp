@@ -37,14 +37,28 @@ int study_command(const StudyRequest& request);
 
 struct BreakageStudyRequest {
   std::string scene_path = "data/scenes/paper.toml";
-  std::vector<std::string> overrides;  // --set key=value, applied to every run
-  std::vector<double> phi = {1, 2, 5, 10, 17, 25, 35, 50};
-  double periods = 0.1;                // each run's length, in periods of the wall
-  double sample_t_star = 0.002;        // sampling interval, in periods
+  std::string settling_scene = "data/scenes/settling.toml";  // the settled protocol's preparation
+  std::vector<std::string> overrides;           // --set key=value, applied to every run
+  std::vector<std::string> settling_overrides;  // --set-settling key=value, applied to the preparation
+  std::vector<std::string> protocols = {"perturbed", "settled"};
+  std::vector<double> phi = {0.01, 0.1, 1, 2, 5, 10, 17, 25, 35, 50};
+  unsigned replicas = 8;
+  double periods = 1.0;                // each run's length, in periods of the wall ...
+  double periods_low_phi = 3.0;        // ... and at phi <= low_phi_limit
+  double low_phi_limit = 2.0;
+  double sample_t_star = 0.005;        // sampling interval, in periods
   double fit_from_t_star = 0.02;       // start of the fit window (the paper's)
-  std::string report_dir = "docs";
-  std::string plot_script = "tools/plot_breakage.py";  // empty: no plot
+  std::string integrator = "multirate";
+  // One more ensemble at one phi with another integrator: fixed against adaptive.
+  std::string compare_integrator = "fixed";  // empty: none
+  std::string compare_protocol = "perturbed";
+  double compare_phi = 5.0;
+  std::size_t bootstrap_samples = 2000;
+  std::string out_dir = "breakage_study";   // the runs' files and the kinetics
+  std::string docs_dir = "docs";            // the report: reproduction.md and figures/
+  std::string report_script = "tools/report_breakage.py";  // empty: no report
   unsigned jobs = 1;                   // runs at once (threads)
+  std::string command_line;            // as typed, for the report
 };
 int breakage_study_command(const BreakageStudyRequest& request);
 

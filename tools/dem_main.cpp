@@ -1,5 +1,8 @@
 // The `dem` program: dem run | dem bench. See docs/ and `dem --help`.
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <string>
+#include <thread>
 #include <cstdio>
 
 #include "commands.hpp"
@@ -40,17 +43,38 @@ int main(int argc, char** argv) {
   wp_cmd->add_option("--docs", study.docs_dir, "Where to write the report")->capture_default_str();
   wp_cmd->add_flag("--quick", study.quick, "Fixed ladder down to t_c/800 only");
   dem::BreakageStudyRequest breakage;
+  breakage.jobs = std::max(1u, std::thread::hardware_concurrency());  // all local cores
   CLI::App* breakage_cmd = study_cmd->add_subcommand(
       "breakage", "Sweep phi, fit the first-order breakage rate k_d and ln k_d against phi (docs/breakage.md)");
   breakage_cmd->add_option("--scene", breakage.scene_path, "The scene (the paper's)")->capture_default_str();
+  breakage_cmd->add_option("--settling-scene", breakage.settling_scene, "The settled protocol's preparation")
+      ->capture_default_str();
+  breakage_cmd->add_option("--protocol", breakage.protocols, "Initial-state protocols: lattice, perturbed, settled")
+      ->delimiter(',')->capture_default_str();
   breakage_cmd->add_option("--phi", breakage.phi, "Energy ratios to run")->delimiter(',')->capture_default_str();
+  breakage_cmd->add_option("--replicas", breakage.replicas, "Replicas per protocol and phi (seeds 1..R)")
+      ->capture_default_str()->check(CLI::Range(1u, 100000u));
   breakage_cmd->add_option("--periods", breakage.periods, "Length of each run, in periods")->capture_default_str();
+  breakage_cmd->add_option("--periods-low-phi", breakage.periods_low_phi, "Length of the runs at phi <= --low-phi")
+      ->capture_default_str();
+  breakage_cmd->add_option("--low-phi", breakage.low_phi_limit, "See --periods-low-phi")->capture_default_str();
   breakage_cmd->add_option("--sample", breakage.sample_t_star, "Sampling interval, in periods")->capture_default_str();
   breakage_cmd->add_option("--fit-from", breakage.fit_from_t_star, "Start of the fit window, t*")->capture_default_str();
+  breakage_cmd->add_option("--integrator", breakage.integrator, "The study's integrator")->capture_default_str();
+  breakage_cmd->add_option("--compare-integrator", breakage.compare_integrator,
+                           "A second ensemble with this integrator (empty: none)")->capture_default_str();
+  breakage_cmd->add_option("--compare-protocol", breakage.compare_protocol, "... with this protocol")->capture_default_str();
+  breakage_cmd->add_option("--compare-phi", breakage.compare_phi, "... at this phi")->capture_default_str();
+  breakage_cmd->add_option("--bootstrap", breakage.bootstrap_samples, "Bootstrap resamples of the confidence intervals")
+      ->capture_default_str();
   breakage_cmd->add_option("--set", breakage.overrides, "Override a scene key in every run (repeatable)")
       ->type_name("KEY=VALUE");
-  breakage_cmd->add_option("--out-dir", breakage.report_dir, "Where to write the report")->capture_default_str();
-  breakage_cmd->add_option("--plot", breakage.plot_script, "Plot script (empty: no plot)")->capture_default_str();
+  breakage_cmd->add_option("--set-settling", breakage.settling_overrides, "Override a key of the preparation")
+      ->type_name("KEY=VALUE");
+  breakage_cmd->add_option("--out-dir", breakage.out_dir, "The study's files (runs, kinetics)")->capture_default_str();
+  breakage_cmd->add_option("--docs", breakage.docs_dir, "Where the report goes (reproduction.md, figures/)")
+      ->capture_default_str();
+  breakage_cmd->add_option("--report", breakage.report_script, "Report script (empty: no report)")->capture_default_str();
   breakage_cmd->add_option("--jobs,-j", breakage.jobs, "Runs at once, one thread each")->capture_default_str()->check(CLI::Range(1u, 1024u));
 
   try {
@@ -68,7 +92,10 @@ int main(int argc, char** argv) {
     run.progress = !quiet;
     return dem::run_command(run);
   }
-  if (*breakage_cmd) return dem::breakage_study_command(breakage);
+  if (*breakage_cmd) {
+    for (int k = 0; k < argc; ++k) breakage.command_line += (k ? " " : "") + std::string(argv[k]);
+    return dem::breakage_study_command(breakage);
+  }
   if (*study_cmd) return dem::study_command(study);
   bench.large_bed = !small_only;
   return dem::bench_command(bench);

@@ -39,6 +39,10 @@ LineFit fit_line(const std::vector<double>& x, const std::vector<double>& y) {
     ss_res += r * r;
   }
   f.slope_stderr = n > 2 ? std::sqrt(ss_res / static_cast<double>(n - 2) / sxx) : std::numeric_limits<double>::quiet_NaN();
+  // Var(intercept) = s^2 (1/n + mean_x^2 / Sxx), s^2 = SS_res / (n - 2).
+  f.intercept_stderr = n > 2 ? std::sqrt(ss_res / static_cast<double>(n - 2) *
+                                         (1.0 / static_cast<double>(n) + mean_x * mean_x / sxx))
+                             : std::numeric_limits<double>::quiet_NaN();
   f.r_squared = syy > 0.0 ? 1.0 - ss_res / syy : std::numeric_limits<double>::quiet_NaN();
   return f;
 }

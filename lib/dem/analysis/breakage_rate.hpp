@@ -18,6 +18,7 @@ struct LineFit {
   double slope = 0.0;
   double intercept = 0.0;
   double slope_stderr = 0.0;  // NaN with fewer than 3 points
+  double intercept_stderr = 0.0;  // NaN with fewer than 3 points
   double r_squared = 0.0;     // 1 when the residuals vanish; NaN when y is constant
   std::size_t points = 0;
 };
