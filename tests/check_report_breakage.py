@@ -123,7 +123,7 @@ def first_order_fit(t, y, n0):
     return float(-slope), float(c), 1 - ss / tot, xs
 
 
-def make_run(folder, protocol, integrator, phi, replica, offsets, bonds):
+def make_run(folder, protocol, integrator, phi, replica, offsets, bonds, arrival0):
     """Writes one run; returns the truth: per initial bond its pair, height, first rupture and counts."""
     periods = PERIODS_LONG if phi <= 2 else PERIODS_SHORT
     n = len(offsets)
@@ -156,7 +156,7 @@ def make_run(folder, protocol, integrator, phi, replica, offsets, bonds):
         kes = []
         for k, (ox, oy, oz) in enumerate(offsets):
             h = oz / 2.0 if protocol in BOTTOM_FIRST else -oz / 2.0          # -1 .. 1, first .. last
-            arrival = 0.005 + 0.01 * (h + 1)
+            arrival = arrival0 + 0.01 * (h + 1)
             ke = amplitude * (1 + 0.1 * (k % 5)) / (1 + math.exp(-(t - arrival) / 0.002)) if t > 0 else 0.0
             v = math.sqrt(2 * ke * SURFACE / MASS)
             kes.append(ke)
@@ -195,10 +195,11 @@ def make_run(folder, protocol, integrator, phi, replica, offsets, bonds):
 
 
 def make_study(folder, protocols=("lattice", "perturbed", "settled"), phis=(0.01, 5, 10, 17), replicas=3,
-               compare="perturbed"):
+               compare="perturbed", arrival0=0.02):
     """Writes a small, schema-correct study folder (as `dem study breakage` does: the lattice,
     being deterministic, has one replica); compare: the protocol of the fixed-step comparison
-    at phi = 17, or None. Returns the truth per run_id."""
+    at phi = 17, or None; arrival0: t* at which the energy reaches the first particles (at or before
+    the first sample: the order of arrival is not resolved). Returns the truth per run_id."""
     os.makedirs(folder, exist_ok=True)
     offsets = agglomerate_offsets()
     bonds = lattice_bonds(offsets)
@@ -210,7 +211,7 @@ def make_study(folder, protocols=("lattice", "perturbed", "settled"), phis=(0.01
         jobs += [(compare, "fixed", 17, r) for r in range(count(compare))]
     rows, truth, curves = [], {}, {}
     for p, integ, phi, r in jobs:
-        row, t, nb, tr = make_run(folder, p, integ, phi, r, offsets, bonds)
+        row, t, nb, tr = make_run(folder, p, integ, phi, r, offsets, bonds, arrival0)
         rows.append(row)
         truth[row["run_id"]] = dict(row=row, bonds=tr)
         curves.setdefault((p, integ, phi), []).append((t, nb))
@@ -494,7 +495,7 @@ def full_study(script, tmp, c):
 def reduced_study(script, tmp, c):
     """The lattice alone (one replica), phi = 0.01 and 17, compared with fixed at phi = 17."""
     out, docs = os.path.join(tmp, "small"), os.path.join(tmp, "small_docs")
-    make_study(out, protocols=("lattice",), phis=(0.01, 17), replicas=2, compare="lattice")
+    make_study(out, protocols=("lattice",), phis=(0.01, 17), replicas=2, compare="lattice", arrival0=0.0)
     p = run_report(script, out, docs)
     c.check(p.returncode == 0, f"reduced study: exit status {p.returncode}: {p.stderr[-2000:]}")
     if p.returncode != 0:
@@ -511,11 +512,18 @@ def reduced_study(script, tmp, c):
     claim4 = next((line for line in md.splitlines() if line.startswith("| (4)")), "")
     c.check("**not tested**" in claim4, f"reduced study: claim 4 with 2 phi should be not tested: {claim4[-120:]}")
     c.check("Verdict: **not decidable from intervals**" in md, "reduced study: one replica each, yet a verdict")
+    claim6 = next((line for line in md.splitlines() if line.startswith("| (6)")), "")
+    c.check("not resolved: the onset is the first sample after t = 0 in 1/1 replicas" in claim6
+            and claim6.endswith("**partly** |"), f"reduced study: energy at the first sample: {claim6[-160:]}")
+    bf = read(os.path.join(out, "bottom_first.csv"))
+    c.check(all(r["onset_at_first_sample"] == "1" for r in bf if float(r["phi"]) == 17),
+            "reduced study: onset_at_first_sample not counted")
     comp = read(os.path.join(out, "integrator_comparison.csv"))
     rpb = next(r for r in comp if r["quantity"] == "ruptures per bond")
     c.check(rpb["cis_overlap"] == "" and rpb["main_low"] == "nan" and abs(float(rpb["bias_percent"]) -
             100 * 0.9 / 1.1) < 1e-9, f"reduced study: one-replica comparison row {rpb}")
-    print("reduced study: skipped figures reported, claim 4 not tested, one-replica comparison undecided")
+    print("reduced study: skipped figures reported, claim 4 not tested, one-replica comparison undecided, "
+          "energy arrival within one sample not taken as evidence")
 
 
 def bare_study(script, tmp, c):

@@ -399,7 +399,9 @@ class Run:
         self.onset = None
         if len(above):
             k = int(above[0])
-            self.onset = (float(ts[k]), ke[k].copy())
+            # Resolved: some sample after t = 0 was still below the onset (else the energy arrived
+            # within the first sampling interval and its order of arrival is not seen).
+            self.onset = (float(ts[k]), ke[k].copy(), k >= 2 or (k == 1 and ts[0] > 0))
         self.max_particle_ke = float(np.nanmax(ke))
         # Agglomerate height relative to the bed's centre of mass, in d, and its largest change.
         bed = np.interp(ts, self.t, self.com)
@@ -475,6 +477,8 @@ class Run:
         self.reformations_per_bond = (np.mean([b["reformations"] for b in self.bond_rows])
                                       if self.bond_rows else NAN)
         self.new_pairs = sum(1 for b in self.bond_rows if not b["initial"])
+        # The order of the bond events (pairs and kinds, not times): do replicas differ at all?
+        self.signature = hash(tuple((min(e[2], e[3]), max(e[2], e[3]), e[4]) for e in self.events))
 
     def survival(self, grid):
         if self.initial_count == 0:
@@ -625,7 +629,8 @@ class Report:
                 "upper_median_first_rupture_t_star", "rupture_u", "rupture_p_lower_first", "rupture_p_two_sided",
                 "onset_t_star", "onset_replicas", "lower_particles", "upper_particles", "lower_mean_ke_over_surface",
                 "upper_mean_ke_over_surface", "ke_difference", "ke_difference_low", "ke_difference_high",
-                "replicas_lower_higher", "ke_u", "ke_p_lower_higher", "rupture_lower_first", "ke_lower_higher"]
+                "replicas_lower_higher", "ke_u", "ke_p_lower_higher", "rupture_lower_first", "ke_lower_higher",
+                "onset_at_first_sample"]
         with open(self.out_path("bottom_first.csv"), "w") as f:
             f.write(",".join(cols) + "\n")
             for key, runs in sorted(self.groups.items()):
@@ -647,11 +652,12 @@ class Report:
                 res["rupture_ok"] = (finite(res["p_less"]) and res["p_less"] < P_VALUE
                                      and res["lower_median"] < res["upper_median"])
                 # (b) KE of the lower against the upper half at the onset sample of each replica.
-                lower_ke, upper_ke, diffs, t_on, higher = [], [], [], [], 0
+                lower_ke, upper_ke, diffs, t_on, higher, unresolved = [], [], [], [], 0, 0
                 for r in runs:
                     if r.onset is None:
                         continue
-                    t, ke = r.onset
+                    t, ke, resolved = r.onset
+                    unresolved += int(not resolved)
                     lk, uk = ke[r.h0 < -MIDDLE_TOL_D], ke[r.h0 > MIDDLE_TOL_D]
                     if not len(lk) or not len(uk):
                         continue
@@ -669,13 +675,17 @@ class Report:
                 if lower_ke and upper_ke:
                     res["ke_u"], res["ke_p"] = stats.mannwhitneyu(lower_ke, upper_ke, alternative="greater")
                 res["ke_ok"] = finite(res["ke_p"]) and res["ke_p"] < P_VALUE and res["lower_ke"] > res["upper_ke"]
+                res["onset_unresolved"] = unresolved
+                # More than half of the replicas reach the onset at their first sample: the order of
+                # arrival is below the sampling resolution, so (b) is not a test.
+                res["ke_resolved"] = bool(t_on) and unresolved * 2 <= len(t_on)
                 self.bottom[key] = res
                 vals = [key[0], key[1], g(key[2], 10), res["replicas"], res["lower_bonds"], res["upper_bonds"],
                         res["middle_bonds"], res["lower_ruptured"], res["upper_ruptured"], res["lower_median"],
                         res["upper_median"], res["u"], res["p_less"], res["p_two"], res["onset_t"],
                         res["onset_replicas"], res["lower_particles"], res["upper_particles"], res["lower_ke"],
                         res["upper_ke"], res["diff"], res["diff_lo"], res["diff_hi"], res["higher"], res["ke_u"],
-                        res["ke_p"], int(res["rupture_ok"]), int(res["ke_ok"])]
+                        res["ke_p"], int(res["rupture_ok"]), int(res["ke_ok"]), res["onset_unresolved"]]
                 f.write(",".join(w17(float(v)) if isinstance(v, (float, np.floating)) else w17(v)
                                  for v in vals) + "\n")
 
@@ -724,11 +734,11 @@ class Report:
             vb = boot_mean(rb, "rpb", p, phi, self.compare)
             bias = boot_ratio_percent(ra, rb, np.mean, "rpb_bias", p, phi)
             res["quantities"].append(self._quantity("ruptures per bond", va, vb, bias))
-            ga, ma, la, ha, _ = self.survival[(p, self.main, phi)]
-            gb, mb, lb, hb, _ = self.survival[(p, self.compare, phi)]
-            grid = ga if len(ga) >= len(gb) else gb
-            ma_, la_, ha_ = (np.interp(grid, ga, v) for v in (ma, la, ha))
-            mb_, lb_, hb_ = (np.interp(grid, gb, v) for v in (mb, lb, hb))
+            # Both step functions evaluated exactly on one grid (interpolating a step between two
+            # slightly different sample grids would invent differences).
+            grid = common_grid(a + b)
+            ma_, la_, ha_ = boot_mean(np.array([r.survival(grid) for r in a]), "survival", p, self.main, phi)
+            mb_, lb_, hb_ = boot_mean(np.array([r.survival(grid) for r in b]), "survival", p, self.compare, phi)
             diff = np.abs(mb_ - ma_)
             k = int(np.argmax(diff))
             banded = np.isfinite(la_).all() and np.isfinite(lb_).all()
@@ -937,16 +947,22 @@ class Report:
             b = self.bottom.get((protocol, self.main, phi))
             if b is None:
                 continue
+            ke_text = (f"onset t* {g(b['onset_t'])}: mean KE/(pi d^2 gamma) lower {g(b['lower_ke'])} vs upper "
+                       f"{g(b['upper_ke'])} (p = {g(b['ke_p'], 2)})")
+            if not b["ke_resolved"]:
+                ke_text += (" - not resolved: the onset is the first sample after t = 0 in "
+                            f"{b['onset_unresolved']}/{b['onset_replicas']} replicas")
             parts.append(f"phi {g(phi)}: median first rupture lower half {g(b['lower_median'])} vs upper "
-                         f"{g(b['upper_median'])} (p = {g(b['p_less'], 2)}); onset t* {g(b['onset_t'])}: mean "
-                         f"KE/(pi d^2 gamma) lower {g(b['lower_ke'])} vs upper {g(b['upper_ke'])} "
-                         f"(p = {g(b['ke_p'], 2)})")
-            oks.append((b["rupture_ok"], b["ke_ok"]))
+                         f"{g(b['upper_median'])} (p = {g(b['p_less'], 2)}); {ke_text}")
+            oks.append(b["rupture_ok"])
+            oks.append(b["ke_ok"] if b["ke_resolved"] else None)
         if not parts:
             return (f"no phi >= {g(BREAKUP_PHI)} run", "not tested")
-        if all(a and b for a, b in oks):
+        if all(o is None for o in oks):
+            v = "not tested"
+        elif all(o is True for o in oks):
             v = "holds"
-        elif not any(a or b for a, b in oks):
+        elif not any(o is True for o in oks):
             v = "does not hold"
         else:
             v = "partly"
@@ -1143,6 +1159,8 @@ class Report:
         if vmin >= vmax:
             vmin = vmax / 10
         norm = LogNorm(vmin=vmin, vmax=vmax)
+        cmap = plt.get_cmap("jet").copy()
+        cmap.set_under("lightgrey")  # below the scale (a particle at rest: KE = 0 is off a log scale)
         fig, axes = plt.subplots(1, len(frames), figsize=(3.0 * len(frames) + 1.5, 3.9), squeeze=False,
                                  layout="constrained")
         axes = axes[0]
@@ -1151,8 +1169,9 @@ class Report:
             ok = np.isfinite(x) & np.isfinite(z)
             cx, cz = np.mean(x[ok]), np.mean(z[ok])
             order = np.argsort(y[ok])  # far particles first, near ones drawn over them
-            xs, zs, ks = (x[ok] - cx)[order], (z[ok] - cz)[order], np.clip(ke[ok][order], vmin, None)
-            collection = PatchCollection([Circle((a, b), 0.5) for a, b in zip(xs, zs)], cmap="jet", norm=norm,
+            xs, zs, ks = (x[ok] - cx)[order], (z[ok] - cz)[order], ke[ok][order]
+            ks = np.where(ks >= vmin, ks, vmin * 1e-3)  # drawn in the "under" colour
+            collection = PatchCollection([Circle((a, b), 0.5) for a, b in zip(xs, zs)], cmap=cmap, norm=norm,
                                          edgecolor="k", linewidth=0.3)
             collection.set_array(ks)
             ax.add_collection(collection)
@@ -1160,13 +1179,14 @@ class Report:
             ax.set(xlim=(-span, span), ylim=(-span, span), aspect="equal", xlabel="(x - x_com) / d",
                    title=f"t* = {g(t)}\ncom z = {g(cz)} d")
         axes[0].set_ylabel("(z - z_com) / d   (wall below)")
-        fig.colorbar(collection, ax=list(axes), label="particle KE / (pi d^2 gamma)", shrink=0.8)
+        fig.colorbar(collection, ax=list(axes), label="particle KE / (pi d^2 gamma)\n(grey: below the scale)",
+                     shrink=0.8, extend="min")
         fig.suptitle(f"{protocol}, phi = 10, replica {run.replica}: the agglomerate in the x-z plane "
                      f"(paper Fig. 3)", fontsize=9)
         fig.savefig(self.fig_path(name), dpi=110)
         plt.close(fig)
         self.figure_notes[name] = (f"replica {run.replica}, t* = " + ", ".join(g(f[0]) for f in frames)
-                                   + f"; KE below {g(vmin)} drawn at {g(vmin)}")
+                                   + f"; colour scale {g(vmin)} to {g(vmax)}, grey below it")
 
     def fig_survival(self, protocol, phis):
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -1227,7 +1247,7 @@ class Report:
             ax.legend(fontsize=6)
         for k in range(n, rows * cols):
             axes[k // cols][k % cols].axis("off")
-        fig.suptitle(f"{protocol}: first rupture of the initial bonds against their height above the "
+        fig.suptitle(f"{protocol}: first rupture of the initial bonds against their height\nabove the "
                      "agglomerate's centre of mass (wall below; black: median per half)", fontsize=9)
         fig.tight_layout()
         fig.savefig(self.fig_path(f"bottom_first_{slug(protocol)}.png"), dpi=110)
@@ -1342,7 +1362,10 @@ class Report:
                  f"(lower median, one-sided Mann-Whitney p < {g(P_VALUE)}, never-ruptured bonds ranked last); "
                  f"(b) at the onset sample (first sample where the mean KE / (pi d^2 gamma) exceeds {g(KE_ONSET)}) "
                  f"the lower-half particles (by their height at t = 0) carry more KE (one-sided Mann-Whitney "
-                 f"p < {g(P_VALUE)}, particles pooled over replicas); `partly` when only some of these hold.\n")
+                 f"p < {g(P_VALUE)}, particles pooled over replicas); (b) is not resolved, and left out, when the "
+                 "onset is the first sample after t = 0 in more than half of the replicas (the energy arrived "
+                 "within one sampling interval). `holds`: every test at every phi passes; `does not hold`: none "
+                 "passes; `partly` otherwise.\n")
         claims = [
             "(1) phi = 0.01: the agglomerate stays intact and moves en bloc with the bed; the bed's COM drops by "
             "collapse, then oscillates (Fig. 4)",
@@ -1492,9 +1515,12 @@ class Report:
         L.append("What the runs show, measured (main integrator; replica means with 95 % intervals). Largest drop: "
                  "the largest fall of the replica-mean N/N0 by bonds between two samples; before fit: share of the "
                  f"initial bonds' first ruptures before t* = {g(self.fit_from)}, where the paper's fit window opens.\n")
+        L.append("Distinct sequences: how many replicas have a bond-event sequence (pairs and kinds, in order) of "
+                 "their own; as the lattice: how many have the same sequence as the lattice run at that phi.\n")
         L.append("| protocol | phi | largest drop of N/N0 (bonds) | N/N0 at t* = fit start | before fit | "
-                 "bed COM / d at t* = 0 | min (t*) | at end | mean KE / (4 pi d^2 gamma) at end |")
-        L.append("|" + " --- |" * 9)
+                 "bed COM / d at t* = 0 | min (t*) | at end | mean KE / (4 pi d^2 gamma) at end | "
+                 "distinct sequences | as the lattice |")
+        L.append("|" + " --- |" * 11)
         facts = {}
         for p in self.protocols:
             for phi in self.phis(p):
@@ -1514,9 +1540,15 @@ class Report:
                                        final=float(nb[-1]), com0=float(cm[0]), com_end=end_com[0])
                 drop_text = (f"{g(drops[k])}: {g(nb[k])} → {g(nb[k + 1])} at t* = {g(grid[k])} .. {g(grid[k + 1])}"
                              if len(drops) else "n/a (one sample)")
+                sigs = [r.signature for r in runs]
+                lattice = self.group("lattice", phi) if p != "lattice" else None
+                as_lattice = (f"{sum(1 for x in sigs if x == lattice[0].signature)}/{len(runs)}" if lattice else "")
+                facts[(p, phi)]["distinct"] = len(set(sigs))
+                facts[(p, phi)]["as_lattice"] = as_lattice
                 L.append(f"| `{p}` | {g(phi)} | {drop_text} | {g(at_fit)} | "
                          f"{g(self.causes[(p, self.main, phi)]['before'])} | {g(cm[0])} | {g(cm[kmin])} "
-                         f"({g(grid[kmin])}) | {ci(*end_com)} | {ci(*end_ke)} |")
+                         f"({g(grid[kmin])}) | {ci(*end_com)} | {ci(*end_ke)} | {len(set(sigs))}/{len(runs)} | "
+                         f"{as_lattice} |")
         L.append("")
         for p in self.protocols:
             sentences = []
@@ -1532,6 +1564,14 @@ class Report:
                                  f"{len(zero)} of them" + (f" (phi = {', '.join(g(x) for x in zero)})" if zero else ""))
                 rising = [phi for phi in bp if facts[(p, phi)]["com_end"] > facts[(p, phi)]["com0"] + 1.0]
                 sentences.append(f"the bed's COM ends more than 1 d above its start at {len(rising)} of them")
+            many = [phi for phi in self.phis(p) if len(self.group(p, phi)) > 1]
+            if many:
+                same_all = [phi for phi in many if facts[(p, phi)]["distinct"] == 1]
+                sentences.append(f"its replicas share one bond-event sequence at {len(same_all)} of the "
+                                 f"{len(many)} values of phi with several replicas"
+                                 + (f" (phi = {', '.join(g(x) for x in same_all)}): there the replicas do not "
+                                    "sample different outcomes, and their intervals have zero width" if same_all
+                                    else ""))
             if p in getattr(self, "claim1_facts", {}):
                 c1 = self.claim1_facts[p]
                 sentences.append(f"at phi = 0.01 the bed's COM goes from {g(c1['com0'])} d to a minimum of "
