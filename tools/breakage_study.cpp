@@ -471,6 +471,19 @@ int breakage_study_command(const BreakageStudyRequest& request) {
          << number(m->surface_energy_j_per_m2) << "\nparticle_mass_kg," << fmt::format("{:.9g}", m->mass_kg())
          << "\nperiod_s," << number(1.0 / scene.vibration->frequency_hz) << "\ndate," << date << "\n";
   }
+  {
+    // Every invocation, appended: the study's total cost survives being run in several goes.
+    const bool fresh = !fs::exists(out / "invocations.csv");
+    std::ofstream log(out / "invocations.csv", std::ios::app);
+    if (fresh) log << "date_utc,wall_seconds,runs_computed,runs_in_plan,jobs,command\n";
+    const std::time_t now = std::time(nullptr);
+    char stamp[32];
+    std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+    std::string command = request.command_line;
+    std::replace(command.begin(), command.end(), '"', '\'');
+    log << stamp << "," << fmt::format("{:.1f}", wall_s) << "," << todo << "," << runs.size() << "," << request.jobs
+        << ",\"" << command << "\"\n";
+  }
   std::printf("study: %zu runs (%zu this time) in %.0f s; wrote %s (runs.csv, kinetics.csv, replica_fits.csv, "
               "mean_series.csv, phi_fits.csv, study.csv)\n",
               runs.size(), todo, wall_s, out.c_str());
