@@ -511,7 +511,8 @@ def reduced_study(script, tmp, c):
     c.check("`figures/fig3_lattice.png`: not drawn: phi = 10 was not run" in md, "reduced study: fig3 skip not reported")
     claim4 = next((line for line in md.splitlines() if line.startswith("| (4)")), "")
     c.check("**not tested**" in claim4, f"reduced study: claim 4 with 2 phi should be not tested: {claim4[-120:]}")
-    c.check("Verdict: **not decidable from intervals**" in md, "reduced study: one replica each, yet a verdict")
+    c.check("Verdict: **undecided**" in md and "ruptures per bond: no interval (one replica on a side) and a "
+            "difference of 81.8 %" in md, "reduced study: one replica each, yet a verdict")
     claim6 = next((line for line in md.splitlines() if line.startswith("| (6)")), "")
     c.check("not resolved: the onset is the first sample after t = 0 in 1/1 replicas" in claim6
             and claim6.endswith("**partly** |"), f"reduced study: energy at the first sample: {claim6[-160:]}")
@@ -520,8 +521,10 @@ def reduced_study(script, tmp, c):
             "reduced study: onset_at_first_sample not counted")
     comp = read(os.path.join(out, "integrator_comparison.csv"))
     rpb = next(r for r in comp if r["quantity"] == "ruptures per bond")
-    c.check(rpb["cis_overlap"] == "" and rpb["main_low"] == "nan" and abs(float(rpb["bias_percent"]) -
-            100 * 0.9 / 1.1) < 1e-9, f"reduced study: one-replica comparison row {rpb}")
+    c.check(rpb["cis_overlap"] == "" and rpb["agree"] == "" and rpb["main_low"] == "nan" and
+            abs(float(rpb["bias_percent"]) - 100 * 0.9 / 1.1) < 1e-9, f"reduced study: one-replica comparison {rpb}")
+    fin = next(r for r in comp if r["quantity"] == "final N/N0 by bonds")
+    c.check(fin["agree"] == "1", f"reduced study: equal final N/N0 without intervals should agree: {fin}")
     print("reduced study: skipped figures reported, claim 4 not tested, one-replica comparison undecided, "
           "energy arrival within one sample not taken as evidence")
 

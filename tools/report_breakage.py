@@ -48,6 +48,8 @@ R2_FIRST_ORDER = 0.9        # claim 3: pooled R^2 at least this ...
                             #          ... and first order beats the step model in most replicas
 R2_LINEAR = 0.9             # claim 4: ln k_d against phi at least this R^2, >= 3 points, slope CI > 0
 P_VALUE = 0.05              # claim 6: one-sided Mann-Whitney p below this
+EQUIVALENT_PERCENT = 1.0    # integrators: values within this (in %) agree even when their intervals do not
+                            # overlap (identical replicas give zero-width intervals; one replica, none)
 BROKEN_TOL = 1e-9           # N/N0 <= (1 + tol)/N0 is "broken" (one particle)
 MEAN_FLOOR_SHARE = 0.02     # the study's pooled window ends where replicas at N = 1 carry more than
                             # this share of the mean curve (dem/analysis/breakage_ensemble.hpp)
@@ -751,21 +753,24 @@ class Report:
                                           note=f"{g(float(diff[k]))} at t* = {g(grid[k])}"
                                                + (f"; bands overlap at {g(100 * overlap.mean())} % of the samples"
                                                   if banded else "; no bands (one replica)")))
-            judged = [q["overlap"] for q in res["quantities"] if q["overlap"] is not None]
-            res["agree"] = all(judged) if judged else None
-            res["unjudged"] = [q for q in res["quantities"] if q["overlap"] is None]
+            res["quantities"][-1]["agree"] = self._agree(res["quantities"][-1])
+            verdicts = [q["agree"] for q in res["quantities"]]
+            res["agree"] = False if False in verdicts else (None if None in verdicts else True)
+            res["unjudged"] = [q for q in res["quantities"] if q["agree"] is None]
             rows.append(res)
         self.comparison = rows
         with open(self.out_path("integrator_comparison.csv"), "w") as f:
             f.write("protocol,phi,quantity,main_integrator,main_value,main_low,main_high,compare_integrator,"
-                    "compare_value,compare_low,compare_high,cis_overlap,bias_percent,bias_low,bias_high,note\n")
+                    "compare_value,compare_low,compare_high,cis_overlap,bias_percent,bias_low,bias_high,agree,note\n")
             for res in rows:
                 for q in res["quantities"]:
                     f.write(",".join([res["protocol"], g(res["phi"], 10), f"\"{q['name']}\"", self.main,
                                       *(w17(float(v)) for v in q["main"]), self.compare,
                                       *(w17(float(v)) for v in q["compare"]),
                                       {True: "1", False: "0", None: ""}[q["overlap"]],
-                                      *(w17(float(v)) for v in q["bias"]), f"\"{q.get('note', '')}\""]) + "\n")
+                                      *(w17(float(v)) for v in q["bias"]),
+                                      {True: "1", False: "0", None: ""}[q["agree"]],
+                                      f"\"{q.get('note', '')}\""]) + "\n")
 
     @staticmethod
     def _quantity(name, a, b, bias):
@@ -775,7 +780,20 @@ class Report:
             overlap = None  # one replica on a side: no interval to judge by
         else:
             overlap = bool(a[1] <= b[2] + 1e-15 and b[1] <= a[2] + 1e-15)
-        return dict(name=name, main=a, compare=b, overlap=overlap, bias=bias)
+        q = dict(name=name, main=a, compare=b, overlap=overlap, bias=bias)
+        q["agree"] = Report._agree(q)
+        return q
+
+    @staticmethod
+    def _agree(q):
+        """True: the intervals overlap, or the values differ by at most EQUIVALENT_PERCENT; None: no
+        interval and a larger difference; False otherwise."""
+        if q["overlap"]:
+            return True
+        a, b, bias = q["main"][0], q["compare"][0], q["bias"][0]
+        if (finite(bias) and abs(bias) <= EQUIVALENT_PERCENT) or (finite(a) and a == b):
+            return True
+        return None if q["overlap"] is None else False
 
     # ---- the claims ----
     def breakup_phis(self, protocol):
@@ -1424,10 +1442,11 @@ class Report:
                 if fit is None:
                     L.append(f"- ln k_d against phi by {crit}: no fit (fewer than 2 phi with a positive pooled k_d).")
                 else:
+                    slope = fnum(fit["slope"])
                     L.append(f"- ln k_d against phi by {crit}: ln k_d = {g(fnum(fit['intercept']), 4)} "
-                             f"(± {g(fnum(fit['intercept_stderr']), 2)}) + {g(fnum(fit['slope']), 4)} "
-                             f"(± {g(fnum(fit['slope_stderr']), 2)}) phi, R^2 = {g(fnum(fit['r_squared']))}, "
-                             f"{fit['points']} points.")
+                             f"(± {g(fnum(fit['intercept_stderr']), 2)}) {'-' if slope < 0 else '+'} "
+                             f"{g(abs(slope), 4)} (± {g(fnum(fit['slope_stderr']), 2)}) phi, "
+                             f"R^2 = {g(fnum(fit['r_squared']))}, {fit['points']} points.")
             L.append("")
         L.append(f"Cross-check: the pooled k_d recomputed here from the runs' series.csv (the same model) differs "
                  f"from kinetics.csv by at most {g(max_dev, 2)} (relative).\n")
@@ -1489,24 +1508,26 @@ class Report:
                      f"({len(self.group(res['protocol'], res['phi'], self.compare))} and "
                      f"{len(self.group(res['protocol'], res['phi']))} replicas; integrator_comparison.csv). Rule: two "
                      f"values agree when their {g(100 * LEVEL)} % intervals overlap (the survival curves: when their "
-                     f"bands overlap at every sample); bias = ({self.compare} - {self.main}) / {self.main}, its "
+                     f"bands overlap at every sample) or when they differ by at most {g(EQUIVALENT_PERCENT)} % "
+                     "(replicas that coincide give intervals of zero width, one replica none); bias = ({self.compare} - {self.main}) / {self.main}, its "
                      "interval a bootstrap over both sets of replicas (for k_d: the pooled fit redone on each "
                      "resample).\n")
-            L.append(f"| quantity | {self.main} | {self.compare} | intervals overlap | bias % |")
-            L.append("| --- | --- | --- | --- | --- |")
+            L.append(f"| quantity | {self.main} | {self.compare} | intervals overlap | bias % | agree |")
+            L.append("| --- | --- | --- | --- | --- | --- |")
             for q in res["quantities"]:
                 note = f" ({q['note']})" if q.get("note") else ""
                 L.append(f"| {q['name']}{note} | {ci(*q['main'])} | {ci(*q['compare'])} | "
-                         f"{ {True: 'yes', False: 'no', None: 'no interval'}[q['overlap']] } | {ci(*q['bias'])} |")
-            disagree = [q for q in res["quantities"] if q["overlap"] is False]
-            unjudged = "".join(f" {q['name']}: no interval (one replica on a side), difference "
+                         f"{ {True: 'yes', False: 'no', None: 'no interval'}[q['overlap']] } | {ci(*q['bias'])} | "
+                         f"{ {True: 'yes', False: '**no**', None: 'undecided'}[q['agree']] } |")
+            disagree = [q for q in res["quantities"] if q["agree"] is False]
+            unjudged = "".join(f" {q['name']}: no interval (one replica on a side) and a difference of "
                                f"{ci(*q['bias'])} %." for q in res["unjudged"])
             if res["agree"] is None:
-                L.append("\nVerdict: **not decidable from intervals**: one replica on a side gives no interval."
+                L.append("\nVerdict: **undecided**: every quantity that can be judged agrees, but some have no "
+                         f"interval (one replica on a side) and differ by more than {g(EQUIVALENT_PERCENT)} %."
                          + unjudged + "\n")
             elif res["agree"]:
-                L.append(f"\nVerdict: **the two integrators agree** within their {g(100 * LEVEL)} % intervals on "
-                         "every quantity with intervals." + unjudged + "\n")
+                L.append("\nVerdict: **the two integrators agree** (by the rule above) on every quantity.\n")
             else:
                 L.append("\nVerdict: **they differ** in " + "; ".join(
                     f"{q['name']} (bias {ci(*q['bias'])} %)" for q in disagree) + "." + unjudged + "\n")
