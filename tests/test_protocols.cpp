@@ -15,6 +15,7 @@
 
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/pair_models.hpp"
+#include "dem/io/run_writer.hpp"
 #include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
@@ -228,6 +229,47 @@ TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where
     }
   CHECK(expected.size() > 20);  // a collapsed bed touches: not an empty comparison
   CHECK(initial_bonds(system) == expected);
+  // dem run --resume of such a run: the agglomerate's members need the imported state again
+  // (the checkpoint holds positions, not materials). Split at a sample, resumed, it equals the
+  // uninterrupted run bit for bit: every event and the final positions and velocities.
+  std::string run_args = " --set output.series_interval=1e-6 --set vibration.phi=5 --quiet";
+  for (const std::string& o : settled) run_args += " --set " + shell_quote(o);
+  const fs::path full = dir / "full.h5", split = dir / "split.h5";
+  fs::remove(full);
+  fs::remove(split);
+  REQUIRE(run_dem("run " + shell_quote(scene_file("paper.toml")) + run_args + " --set run.periods=0.004 --out " +
+                  shell_quote(full.string()))
+              .status == 0);
+  REQUIRE(run_dem("run " + shell_quote(scene_file("paper.toml")) + run_args + " --set run.periods=0.002 --out " +
+                  shell_quote(split.string()))
+              .status == 0);
+  const auto resumed = run_dem("run --resume " + shell_quote(split.string()) + " --set run.periods=0.004 --quiet");
+  REQUIRE_MESSAGE(resumed.status == 0, resumed.output);
+  const dem::RunFile a = dem::read_run_file(full.string()), b = dem::read_run_file(split.string());
+  REQUIRE(a.events.size() == b.events.size());
+  CHECK(a.events.size() > expected.size());  // events after t = 0 as well
+  for (std::size_t k = 0; k < a.events.size(); ++k) {
+    CAPTURE(k);
+    CHECK(a.events[k].time_s == b.events[k].time_s);
+    CHECK(a.events[k].i == b.events[k].i);
+    CHECK(a.events[k].j == b.events[k].j);
+    CHECK(a.events[k].overlap_m == b.events[k].overlap_m);
+  }
+  REQUIRE(a.checkpoint);
+  REQUIRE(b.checkpoint);
+  const auto xa = a.checkpoint->system.get<std::vector<dem::Vec3>>("position");
+  const auto xb = b.checkpoint->system.get<std::vector<dem::Vec3>>("position");
+  const auto va = a.checkpoint->system.get<std::vector<dem::Vec3>>("velocity");
+  const auto vb = b.checkpoint->system.get<std::vector<dem::Vec3>>("velocity");
+  REQUIRE(xa.size() == xb.size());
+  std::size_t differing = 0;
+  for (std::size_t k = 0; k < xa.size(); ++k)
+    differing += (xa[k].x != xb[k].x || xa[k].y != xb[k].y || xa[k].z != xb[k].z || va[k].x != vb[k].x ||
+                  va[k].y != vb[k].y || va[k].z != vb[k].z)
+                     ? 1
+                     : 0;
+  CHECK(differing == 0);
+
   // from_run_velocity without from_run is refused with its key.
   try {
     (void)dem::load_scene_file(scene_file("paper.toml"), {"particles.from_run_velocity=\"zero\""});

@@ -21,6 +21,7 @@
 #include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/observables.hpp"
+#include "dem/scene/initial_state.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
 #include "progress_line.hpp"
@@ -164,6 +165,12 @@ int run_command(const RunRequest& request) {
         return refuse(e.what());
       }
       scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);
+      // The state comes from the checkpoint; but an agglomerate selected as the particles
+      // nearest the centre in an imported state needs that state again to know its members.
+      if (scene.agglomerate_nearest && scene.initial_state_path) {
+        import_initial_state(scene, *scene.initial_state_path);
+        select_nearest_agglomerate(scene);
+      }
       if (!start_writer()) return 1;
       system = std::make_unique<System>(scene);
       integrator = make_integrator(scene, *system);
