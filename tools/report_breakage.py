@@ -1338,8 +1338,8 @@ class Report:
         L.append(f"- {len(self.runs)} runs; replicas per phi: {', '.join(reps)} (the study's setting: "
                  f"{sv('replicas')}); phi values: {', '.join(g(p) for p in sorted({r.phi for r in self.runs}))}; "
                  f"{sv('periods_long')} periods at phi <= {limit}, {sv('periods_short')} above; sampled every "
-                 f"{sv('sample_t_star')} periods; first-order fits from t* = {g(self.fit_from)} (the paper's "
-                 f"section 3.3). N0 = {self.n0}, d = {g(self.d)} m, surface energy "
+                 f"{sv('sample_t_star')} periods; first-order fits from t* = {g(self.fit_from)} (the paper, section "
+                 f"3.3: from t* = 0.02). N0 = {self.n0}, d = {g(self.d)} m, surface energy "
                  f"{sv('surface_energy_j_per_m2')} J/m^2, particle mass {sv('particle_mass_kg')} kg, "
                  f"T = {g(self.period)} s.")
         L.append(f"- Integrator: `{self.main}`: {INTEGRATOR_WHY.get(self.main, 'see docs/physics.md')}."
@@ -1370,8 +1370,9 @@ class Report:
                  "beats the step-then-plateau model (AIC) in more than half of the replicas.")
         L.append(f"4. Over the phi values with a pooled k_d > 0 by bonds (phi_fits.csv; at least 3 needed): linear when "
                  f"R^2 >= {g(R2_LINEAR)} and the 95 % CI of the slope (t distribution) lies above 0; `holds` when "
-                 "linear and the CI contains 1 (k_d ~ exp(phi)), `partly` when linear only; `does not hold` when "
-                 "not linear or when k_d > 0 at fewer than 3 of 3 or more phi run.")
+                 "linear and the CI contains 1 (k_d ~ exp(phi)), `partly` when linear only, `does not hold` when "
+                 "not linear or when 3 or more phi were run but fewer than 3 have k_d > 0; `not tested` when fewer "
+                 "than 3 phi were run.")
         L.append("5. At each phi: the lower CI of the replica mean of max over t* of the agglomerate's mean "
                  "KE / (4 pi d^2 gamma) above 1, and in every replica some particle's KE / (pi d^2 gamma) above 1; "
                  "`partly` when only some of these hold.")
@@ -1404,8 +1405,9 @@ class Report:
         # kinetics
         L.append("## Breakage kinetics\n")
         L.append(f"First-order fits ln(N/N0) = c - k_d t* from t* = {g(self.fit_from)} until complete break-up "
-                 "(from kinetics.csv, written by the study). Pooled: the fit of the replica-mean N/N0, its interval "
-                 "a bootstrap over replicas; mean: the mean of the replicas' own k_d; R^2: pooled (median over "
+                 "(from kinetics.csv, written by the study). Pooled: the fit of the replica-mean N/N0, its window "
+                 "ending where the replicas that reached N = 1 begin to dominate the mean "
+                 "(dem/analysis/breakage_ensemble.hpp), its interval a bootstrap over replicas; mean: the mean of the replicas' own k_d; R^2: pooled (median over "
                  "replicas); wins: replicas where the first-order model beats the step-then-plateau model by AIC; "
                  "final: N/N0 at the end of the run; broken: replicas reaching N = 1. k_d is per period.\n")
         hdr = ["phi", "replicas"]
