@@ -53,8 +53,8 @@ using breakage::RunSpec;
 
 namespace {
 
-// Position perturbation of the `perturbed` protocol: 1e-12 m is 1e-8 d, 1e-3 of the JKR
-// equilibrium overlap and far below the bed's gravitational overlaps (about 1e-10 m).
+// Position perturbation of the `perturbed` protocol: 1e-12 m is 1e-8 d, 4e-4 of the JKR
+// equilibrium overlap (2.48e-9 m) and far below the bed's gravitational overlaps (about 1e-10 m).
 constexpr double kPerturbation_m = 1e-12;
 
 std::string number(double x) { return fmt::format("{}", x); }

@@ -40,7 +40,7 @@ struct BreakageStudyRequest {
   std::string settling_scene = "data/scenes/settling.toml";  // the settled protocol's preparation
   std::vector<std::string> overrides;           // --set key=value, applied to every run
   std::vector<std::string> settling_overrides;  // --set-settling key=value, applied to the preparation
-  std::vector<std::string> protocols = {"perturbed", "settled"};
+  std::vector<std::string> protocols = {"lattice", "perturbed", "settled"};
   std::vector<double> phi = {0.01, 0.1, 1, 2, 5, 10, 17, 25, 35, 50};
   unsigned replicas = 8;
   double periods = 1.0;                // each run's length, in periods of the wall ...
@@ -51,7 +51,7 @@ struct BreakageStudyRequest {
   std::string integrator = "multirate";
   // One more ensemble at one phi with another integrator: fixed against adaptive.
   std::string compare_integrator = "fixed";  // empty: none
-  std::string compare_protocol = "perturbed";
+  std::string compare_protocol = "settled";
   double compare_phi = 5.0;
   std::size_t bootstrap_samples = 2000;
   std::string out_dir = "breakage_study";   // the runs' files and the kinetics
