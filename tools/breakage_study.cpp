@@ -249,6 +249,13 @@ std::vector<RunSpec> plan(const BreakageStudyRequest& request) {
   return runs;
 }
 
+// A CSV field's text inside double quotes: each quote doubled (RFC 4180).
+std::string csv_quoted(const std::string& text) {
+  std::string s;
+  for (char c : text) s += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return s;
+}
+
 std::string joined(const std::vector<std::string>& v, const char* sep) {
   std::string s;
   for (const std::string& x : v) s += (s.empty() ? "" : sep) + x;
@@ -455,7 +462,7 @@ int breakage_study_command(const BreakageStudyRequest& request) {
     std::strftime(date, sizeof date, "%Y-%m-%d", std::gmtime(&now));
     std::ofstream info(out / "study.csv");
     info << "key,value\n"
-         << "command,\"" << request.command_line << "\"\n"
+         << "command,\"" << csv_quoted(request.command_line) << "\"\n"
          << fmt::format("wall_seconds,{:.1f}\n", wall_s) << fmt::format("run_seconds_sum,{:.1f}\n", run_seconds)
          << "runs," << runs.size() << "\nruns_this_time," << todo << "\njobs," << request.jobs << "\nprotocols,"
          << joined(request.protocols, ";") << "\nintegrator," << request.integrator << "\ncompare_integrator,"
@@ -466,7 +473,7 @@ int breakage_study_command(const BreakageStudyRequest& request) {
          << "\nfit_from_t_star," << number(request.fit_from_t_star) << "\nlow_phi_limit,"
          << number(request.low_phi_limit) << "\nperiods_long," << number(request.periods_low_phi)
          << "\nperiods_short," << number(request.periods) << "\nperturbation_m," << number(kPerturbation_m)
-         << "\nsettling_scene," << request.settling_scene << "\nn0,"
+         << "\nsettling_scene," << request.settling_scene << "\nbootstrap_samples," << request.bootstrap_samples << "\nn0,"
          << index.numbers("n0").front() << "\nd_m," << number(m->diameter_m) << "\nsurface_energy_j_per_m2,"
          << number(m->surface_energy_j_per_m2) << "\nparticle_mass_kg," << fmt::format("{:.9g}", m->mass_kg())
          << "\nperiod_s," << number(1.0 / scene.vibration->frequency_hz) << "\ndate," << date << "\n";
@@ -479,10 +486,8 @@ int breakage_study_command(const BreakageStudyRequest& request) {
     const std::time_t now = std::time(nullptr);
     char stamp[32];
     std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-    std::string command = request.command_line;
-    std::replace(command.begin(), command.end(), '"', '\'');
     log << stamp << "," << fmt::format("{:.1f}", wall_s) << "," << todo << "," << runs.size() << "," << request.jobs
-        << ",\"" << command << "\"\n";
+        << ",\"" << csv_quoted(request.command_line) << "\"\n";
   }
   std::printf("study: %zu runs (%zu this time) in %.0f s; wrote %s (runs.csv, kinetics.csv, replica_fits.csv, "
               "mean_series.csv, phi_fits.csv, study.csv)\n",

@@ -1351,7 +1351,8 @@ class Report:
         L.append("")
         L.append("N is the largest cluster of agglomerate particles, by JKR bonds (\"bonds\") and by geometric "
                  "contact r <= d (\"contacts\", the paper's criterion); docs/physics.md, \"Clusters\". Intervals "
-                 f"are {g(100 * LEVEL)} % bootstrap intervals over replicas ({BOOTSTRAP} resamples) unless said "
+                 f"are {g(100 * LEVEL)} % bootstrap intervals over replicas ({st.get('bootstrap_samples', '?')} "
+                 f"resamples in the study's kinetics, {BOOTSTRAP} in this report's own statistics) unless said "
                  "otherwise; with few replicas they are rough, and with one replica there is none (the value alone is "
                  "given, and the verdict rules below compare the value itself).\n")
         # claims
