@@ -1329,6 +1329,16 @@ class Report:
         L.append(f"- Wall time of the study command: {g(wall, 6)} s ({g(wall / 3600)} h) with {st.get('jobs', '?')} "
                  f"job(s){reused}; the runs' own wall times add up to {g(run_wall, 6)} s. Date: "
                  f"{st.get('date', '(not recorded)')}.")
+        inv_path = os.path.join(self.out, "invocations.csv")
+        if os.path.exists(inv_path):
+            with open(inv_path, newline="") as f:
+                inv = list(csv.DictReader(f))
+            if len(inv) > 1:
+                total = sum(fnum(r["wall_seconds"]) for r in inv)
+                parts = "; ".join(f"{r['date_utc']}: {g(fnum(r['wall_seconds']), 6)} s, {r['runs_computed']} of "
+                                  f"{r['runs_in_plan']} runs computed, {r['jobs']} job(s)" for r in inv)
+                L.append(f"- The study was run in {len(inv)} invocations (invocations.csv), {g(total, 6)} s "
+                         f"({g(total / 3600)} h) of wall time in all: {parts}.")
         reps = []
         for p in self.protocols:
             counts = sorted({len(self.group(p, phi)) for phi in self.phis(p)})
