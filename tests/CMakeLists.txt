@@ -26,6 +26,7 @@ target_link_libraries(test_checkpoint PRIVATE HDF5::HDF5)
 dem_add_test(test_restart test_main.cpp test_restart.cpp)
 dem_add_test(test_initial_state test_main.cpp test_initial_state.cpp)
 dem_add_test(test_protocols test_main.cpp test_protocols.cpp)
+dem_add_test(test_run_loop test_main.cpp test_run_loop.cpp)
 target_link_libraries(test_restart PRIVATE HDF5::HDF5)
 if(DEM_SANITIZE)
   # Runs are 10-20 times slower under the sanitizers: fewer and shorter killed runs there.
