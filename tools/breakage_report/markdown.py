@@ -75,7 +75,8 @@ def write_reproduction(study, statistics, figures, invocations, out_arg, docs_ar
              for p in study.protocols for phi in study.phis(p)}
     lines = (what_was_run(study, invocations, out_arg, docs_arg) + claims_section(study, claims)
              + kinetics_section(study) + per_bond_section(study, statistics, bonds)
-             + comparison_section(study, statistics) + causes_section(study, bonds, claim1_facts)
+             + comparison_section(study, statistics) + cost_section(study)
+             + causes_section(study, bonds, claim1_facts)
              + figures_section(study, statistics, figures, out_arg, docs_arg))
     os.makedirs(figures.docs, exist_ok=True)
     path = os.path.join(figures.docs, "reproduction.md")
@@ -305,6 +306,45 @@ def comparison_section(study, statistics):
         else:
             L.append("\nVerdict: **they differ** in " + "; ".join(
                 f"{q['name']} (bias {ci(*q['bias'])} %)" for q in disagree) + "." + unjudged + "\n")
+    return L
+
+
+def cost_section(study):
+    """Wall time per simulated period of the runs (runs.csv), by protocol, integrator and phi
+    range, and the fixed-against-multirate ratio on the comparison ensemble, whose runs shared
+    the machine with the others of the same study (a ratio within one run of the study)."""
+    L = ["## What the runs cost\n",
+         "Wall seconds per simulated period (runs.csv: wall_s / periods), mean over the runs, on the "
+         "machine the study ran on, all runs of the study at once on its jobs; t_c/50 = 3.17e-8 s is "
+         "the fixed step and the multirate macro step near linear contacts.\n",
+         "| protocol | integrator | phi | runs | periods each | wall s per period (mean, min - max) |",
+         "| --- | --- | --- | --- | --- | --- |"]
+    cells = {}
+    for r in study.runs:
+        per = fnum(r.row["wall_s"]) / fnum(r.row["periods"])
+        low = r.phi <= fnum(study.settings.get("low_phi_limit", "2"))
+        key = (r.protocol, r.integrator, "<= " + study.settings.get("low_phi_limit", "2") if low else
+               "> " + study.settings.get("low_phi_limit", "2"), fnum(r.row["periods"]))
+        cells.setdefault(key, []).append((per, r))
+    for (p, i, band, periods), v in sorted(cells.items()):
+        per = [x[0] for x in v]
+        L.append(f"| `{p}` | {i} | {band} | {len(v)} | {g(periods)} | {g(sum(per) / len(per), 3)} "
+                 f"({g(min(per), 3)} - {g(max(per), 3)}) |")
+    if study.compare:
+        pairs = []
+        for r in study.runs:
+            if r.integrator != study.compare:
+                continue
+            twin = [m for m in study.runs if m.integrator == study.main and m.protocol == r.protocol
+                    and m.phi == r.phi and m.replica == r.replica]
+            if twin:
+                pairs.append(fnum(r.row["wall_s"]) / fnum(twin[0].row["wall_s"]))
+        if pairs:
+            L.append("")
+            L.append(f"Fixed against adaptive in cost: over the {len(pairs)} replicas of the comparison ensemble, "
+                     f"wall time of `{study.compare}` / wall time of `{study.main}` for the same replica: mean "
+                     f"{g(sum(pairs) / len(pairs), 3)} (min {g(min(pairs), 3)}, max {g(max(pairs), 3)}).")
+    L.append("")
     return L
 
 
