@@ -79,13 +79,18 @@ set(DEM_BREAKAGE_ARGS study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/p
     ${DEM_SMALL_BED} --set "particles.agglomerate.centre_index=[4,4,4]"
     --set-settling "particles.lattice.counts=[8,8,8]" --set-settling domain.x_length=8e-4
     --set-settling domain.y_length=8e-4 --set-settling contact.linear.restitution=0.3 --set-settling run.time=0.0125)
+# Each ctest run starts from empty folders, so that neither study reuses an earlier run's files.
+add_test(NAME study_breakage_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_BREAKAGE_DIR} ${DEM_BREAKAGE_DIR}_serial)
+set_tests_properties(study_breakage_clean PROPERTIES FIXTURES_SETUP breakage_clean)
 add_test(NAME study_breakage_reduced
          COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR} --jobs 2
                  --docs ${DEM_BREAKAGE_DIR}/docs --report ${PROJECT_SOURCE_DIR}/tools/report_breakage.py)
 # The same, one run at a time: the threads share nothing, so the files are identical.
 add_test(NAME study_breakage_serial
          COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --report "")
-set_tests_properties(study_breakage_reduced study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study RUN_SERIAL TRUE)
+set_tests_properties(study_breakage_serial PROPERTIES PASS_REGULAR_EXPRESSION "10 runs: 0 done before, 10 to run")
+set_tests_properties(study_breakage_reduced study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study
+                     FIXTURES_REQUIRED breakage_clean RUN_SERIAL TRUE)
 # Run again on its own folder, the study finds every run done and computes nothing new.
 add_test(NAME study_breakage_resume
          COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR} --jobs 2 --report "")
