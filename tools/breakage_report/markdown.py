@@ -284,7 +284,7 @@ def comparison_section(study, statistics):
                  f"values agree when their {g(100 * LEVEL)} % intervals overlap (the survival curves: when their "
                  f"bands overlap at every sample) or when they differ by at most {g(EQUIVALENT_PERCENT)} % "
                  "(replicas that coincide give intervals of zero width, one replica none); "
-                 f"bias = ({study.compare} - {study.main}) / {study.main}, its "
+                 f"bias = ({study.compare} - {study.main}) / {study.main} (none for a k_d whose interval holds 0), its "
                  "interval a bootstrap over both sets of replicas (for k_d: the pooled fit redone on each "
                  "resample).\n")
         L.append(f"| quantity | {study.main} | {study.compare} | intervals overlap | bias % | agree |")

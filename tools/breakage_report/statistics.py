@@ -396,6 +396,8 @@ def compare_group(study, p, phi):
         def pooled(y, grid=grid):
             return pooled_first_order(grid, y, study.fit_from, study.n0)
         bias = boot_ratio_percent(ya, yb, pooled, "kd_bias", p, phi, crit)
+        if finite(va[1]) and finite(va[2]) and va[1] <= 0.0 <= va[2]:
+            bias = (NAN, NAN, NAN)  # a percentage of a rate whose interval holds 0 means nothing
         res["quantities"].append(judge_quantity(f"pooled k_d by {crit} (per period)", va, vb, bias))
         fa = [fnum(ka[c]) if ka else NAN for c in ("final_mean", "final_low", "final_high")]
         fb = [fnum(kb[c]) if kb else NAN for c in ("final_mean", "final_low", "final_high")]
