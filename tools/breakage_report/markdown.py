@@ -5,6 +5,8 @@ differences between protocols, and the list of figures and files.
 """
 import os
 
+import math
+
 import numpy as np
 
 from .study_files import CRITERIA, finite, fnum
@@ -387,6 +389,20 @@ def causes_section(study, bonds, claim1_facts):
                              f"{len(zero)} of them" + (f" (phi = {', '.join(g(x) for x in zero)})" if zero else ""))
             rising = [phi for phi in bp if facts[(p, phi)]["com_end"][0] > facts[(p, phi)]["com0"] + 1.0]
             sentences.append(f"the bed's COM ends more than 1 d above its start at {len(rising)} of them")
+            # Still in its first flight when the run ends: the COM's highest value is at the last
+            # sample in every replica. The ballistic flight time 2 U0 / g, U0 = sqrt(phi pi d^2 gamma / m)
+            # (the wall's top speed), says how long that flight lasts.
+            in_flight = [phi for phi in bp
+                         if all(float(np.argmax(r.com)) == len(r.com) - 1 for r in study.group(p, phi))]
+            if in_flight:
+                scale = math.pi * study.d ** 2 * fnum(study.settings.get("surface_energy_j_per_m2")) / fnum(
+                    study.settings.get("particle_mass_kg"))
+                flights = [2.0 * math.sqrt(phi * scale) / 9.81 / study.period for phi in in_flight]
+                sentences.append(f"at {len(in_flight)} of them (phi = {', '.join(g(x) for x in in_flight)}) the "
+                                 "bed's COM is highest at the last sample in every replica: the run ends during the "
+                                 "bed's first flight, before it lands again (ballistic estimate 2 U0 / g = "
+                                 f"{g(min(flights), 2)} to {g(max(flights), 2)} periods), so no second impact is in "
+                                 "the data")
         many = [phi for phi in study.phis(p) if len(study.group(p, phi)) > 1]
         if many:
             same_all = [phi for phi in many if facts[(p, phi)]["distinct"] == 1]
