@@ -313,8 +313,7 @@ def comparison_section(study, statistics):
 
 def cost_section(study):
     """Wall time per simulated period of the runs (runs.csv), by protocol, integrator and phi
-    range, and the fixed-against-multirate ratio on the comparison ensemble, whose runs shared
-    the machine with the others of the same study (a ratio within one run of the study)."""
+    range, and the fixed-against-multirate ratio on the comparison ensemble's replicas."""
     L = ["## What the runs cost\n",
          "Wall seconds per simulated period (runs.csv: wall_s / periods), mean over the runs, on the "
          "machine the study ran on, all runs of the study at once on its jobs; t_c/50 = 3.17e-8 s is "
@@ -345,7 +344,9 @@ def cost_section(study):
             L.append("")
             L.append(f"Fixed against adaptive in cost: over the {len(pairs)} replicas of the comparison ensemble, "
                      f"wall time of `{study.compare}` / wall time of `{study.main}` for the same replica: mean "
-                     f"{g(sum(pairs) / len(pairs), 3)} (min {g(min(pairs), 3)}, max {g(max(pairs), 3)}).")
+                     f"{g(sum(pairs) / len(pairs), 3)} (min {g(min(pairs), 3)}, max {g(max(pairs), 3)}). The two "
+                     "ensembles may have run in different invocations of the study, with different loads on a "
+                     "shared machine (invocations.csv): a rough ratio.")
     L.append("")
     return L
 
