@@ -65,20 +65,20 @@ add_test(NAME paper_scene_short_run_h5py
 add_test(NAME paper_scene_short_run_h5dump COMMAND h5dump -H ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run_h5py paper_scene_short_run_h5dump PROPERTIES FIXTURES_REQUIRED paper_short)
 
-# `dem study breakage` end to end, reduced: the 8 x 8 x 8 bed, phi 10 and 30, 2 replicas of
+# `dem study breakage` end to end, reduced: the 6 x 6 x 6 bed, phi 10 and 30, 2 replicas of
 # the perturbed and settled protocols and a fixed-step comparison ensemble, 0.02 periods;
-# the settled beds prepared for 12.5 ms with restitution 0.3 (so that they settle in that
+# the settled beds prepared for 8 ms with restitution 0.3 (so that they settle in that
 # time). --fit-from 0: the window includes the first shock, so that k_d is not 0 and the
 # comparison with numpy has something to compare (tests/check_breakage_study.py).
 set(DEM_BREAKAGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/breakage_study)
-set(DEM_SMALL_BED --set "particles.lattice.counts=[8,8,8]" --set domain.x_length=8e-4 --set domain.y_length=8e-4)
+set(DEM_SMALL_BED --set "particles.lattice.counts=[6,6,6]" --set domain.x_length=6e-4 --set domain.y_length=6e-4)
 set(DEM_BREAKAGE_ARGS study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml
     --settling-scene ${PROJECT_SOURCE_DIR}/data/scenes/settling.toml
     --protocol perturbed,settled --phi 10,30 --replicas 2 --periods 0.02 --sample 0.002 --fit-from 0
     --compare-integrator fixed --compare-protocol perturbed --compare-phi 10 --bootstrap 500
-    ${DEM_SMALL_BED} --set "particles.agglomerate.centre_index=[4,4,4]"
-    --set-settling "particles.lattice.counts=[8,8,8]" --set-settling domain.x_length=8e-4
-    --set-settling domain.y_length=8e-4 --set-settling contact.linear.restitution=0.3 --set-settling run.time=0.0125)
+    ${DEM_SMALL_BED} --set "particles.agglomerate.centre_index=[3,3,3]"
+    --set-settling "particles.lattice.counts=[6,6,6]" --set-settling domain.x_length=6e-4
+    --set-settling domain.y_length=6e-4 --set-settling contact.linear.restitution=0.3 --set-settling run.time=0.008)
 # Each ctest run starts from empty folders, so that neither study reuses an earlier run's files.
 add_test(NAME study_breakage_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_BREAKAGE_DIR} ${DEM_BREAKAGE_DIR}_serial)
 set_tests_properties(study_breakage_clean PROPERTIES FIXTURES_SETUP breakage_clean)

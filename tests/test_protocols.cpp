@@ -183,29 +183,30 @@ TEST_CASE("agglomerate.select = \"nearest\" picks the count particles nearest th
 }
 
 TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where they touch, at rest") {
-  // The 8 x 8 x 8 bed collapsed and settled for 12.5 ms, with restitution 0.3 so that it
-  // settles within that time (1.6 contacts per particle then; with the paper's 0.9 it takes
-  // some 40 ms): a disordered state to check the selection and the bonds on.
-  const std::vector<std::string> small = {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4",
-                                          "domain.y_length=8e-4"};
+  // The 6 x 6 x 6 bed collapsed and settled for 8 ms, with restitution 0.3 so that it settles
+  // within that time (with the paper's 0.9 it takes some 40 ms): a disordered state to check
+  // the selection and the bonds on. Small and short so that it stays within the 60 s a run
+  // may take under the sanitizers (1 s in Release).
+  const std::vector<std::string> small = {"particles.lattice.counts=[6,6,6]", "domain.x_length=6e-4",
+                                          "domain.y_length=6e-4"};
   const fs::path dir = dem::test::scratch_directory("protocols");
   const fs::path prepared = dir / "settled.h5";
   fs::remove(prepared);
   std::string args;
   for (const std::string& o : small) args += " --set " + shell_quote(o);
-  const auto r = run_dem("run " + shell_quote(scene_file("settling.toml")) + args + " --set contact.linear.restitution=0.3 --set run.time=0.0125 --quiet --out " +
+  const auto r = run_dem("run " + shell_quote(scene_file("settling.toml")) + args + " --set contact.linear.restitution=0.3 --set run.time=0.008 --quiet --out " +
                          shell_quote(prepared.string()));
   REQUIRE_MESSAGE(r.status == 0, r.output);
   std::vector<std::string> settled = {fmt::format("particles.from_run=\"{}\"", prepared.string()),
                                       "particles.from_run_velocity=\"zero\"", "particles.agglomerate.select=\"nearest\"",
-                                      "vibration.start=\"rest\"", "particles.agglomerate.centre_index=[4,4,4]"};
+                                      "vibration.start=\"rest\"", "particles.agglomerate.centre_index=[3,3,3]"};
   settled.insert(settled.end(), small.begin(), small.end());
   const dem::Scene scene = dem::load_scene_file(scene_file("paper.toml"), settled);
   // Every particle at rest; 33 cohesive; they are the 33 nearest the centre particle's new
-  // position (lattice index (4, 4, 4): id 4 + 8 (4 + 8 4) = 292).
+  // position (lattice index (3, 3, 3): id 3 + 6 (3 + 6 3) = 129).
   std::vector<std::pair<double, std::uint32_t>> by_distance;
-  const dem::Vec3 centre = scene.particles[292].position_m;
-  CHECK(centre.z < 4.4e-4);  // it has moved down from the lattice's 4.5 d
+  const dem::Vec3 centre = scene.particles[129].position_m;
+  CHECK(centre.z < 3.4e-4);  // it has moved down from the lattice's 3.5 d
   for (std::uint32_t i = 0; i < scene.particles.size(); ++i) {
     CHECK(dem::norm(scene.particles[i].velocity_m_per_s) == 0.0);
     by_distance.emplace_back(
@@ -227,7 +228,7 @@ TEST_CASE("settled: a settled bed's state, the 33 nearest particles bonded where
                                                        scene.x_length_m, scene.y_length_m));
       if (1e-4 - r_ij > rupture) expected.emplace_back(i, j);
     }
-  CHECK(expected.size() > 20);  // a collapsed bed touches: not an empty comparison
+  CHECK(expected.size() > 10);  // a collapsed bed touches (18 pairs): not an empty comparison
   CHECK(initial_bonds(system) == expected);
   // dem run --resume of such a run: the agglomerate's members need the imported state again
   // (the checkpoint holds positions, not materials). Split at a sample, resumed, it equals the
