@@ -99,7 +99,8 @@ set_tests_properties(study_breakage_resume PROPERTIES FIXTURES_REQUIRED breakage
 add_test(NAME study_breakage_check
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR}
                  ${DEM_BREAKAGE_DIR}_serial)
-set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study)
+# After the resume, which rewrites the kinetics files in the same folder.
+set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study DEPENDS study_breakage_resume)
 # The report stage alone, on a generated study with known answers.
 add_test(NAME report_breakage_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_report_breakage.py)
 
