@@ -85,11 +85,17 @@ set_tests_properties(study_breakage_clean PROPERTIES FIXTURES_SETUP breakage_cle
 add_test(NAME study_breakage_reduced
          COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR} --jobs 2
                  --docs ${DEM_BREAKAGE_DIR}/docs --report ${PROJECT_SOURCE_DIR}/tools/report_breakage.py)
-# The same, one run at a time: the threads share nothing, so the files are identical.
-add_test(NAME study_breakage_serial
-         COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --report "")
-set_tests_properties(study_breakage_serial PROPERTIES PASS_REGULAR_EXPRESSION "10 runs: 0 done before, 10 to run")
-set_tests_properties(study_breakage_reduced study_breakage_serial PROPERTIES FIXTURES_SETUP breakage_study
+# The same, one run at a time: the threads share nothing, so the files are identical. In the
+# Release build only: under the sanitizers the threaded run above is the one worth checking,
+# and a second study would double the suite's longest test.
+if(NOT DEM_SANITIZE)
+  add_test(NAME study_breakage_serial
+           COMMAND dem ${DEM_BREAKAGE_ARGS} --out-dir ${DEM_BREAKAGE_DIR}_serial --jobs 1 --report "")
+  set_tests_properties(study_breakage_serial PROPERTIES PASS_REGULAR_EXPRESSION "10 runs: 0 done before, 10 to run"
+                       FIXTURES_SETUP breakage_study FIXTURES_REQUIRED breakage_clean RUN_SERIAL TRUE)
+  set(DEM_BREAKAGE_SERIAL_DIR ${DEM_BREAKAGE_DIR}_serial)
+endif()
+set_tests_properties(study_breakage_reduced PROPERTIES FIXTURES_SETUP breakage_study
                      FIXTURES_REQUIRED breakage_clean RUN_SERIAL TRUE)
 # Run again on its own folder, the study finds every run done and computes nothing new.
 add_test(NAME study_breakage_resume
@@ -98,11 +104,14 @@ set_tests_properties(study_breakage_resume PROPERTIES FIXTURES_REQUIRED breakage
                      PASS_REGULAR_EXPRESSION "10 runs: 10 done before, 0 to run")
 add_test(NAME study_breakage_check
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_breakage_study.py ${DEM_BREAKAGE_DIR}
-                 ${DEM_BREAKAGE_DIR}_serial)
+                 ${DEM_BREAKAGE_SERIAL_DIR})
 # After the resume, which rewrites the kinetics files in the same folder.
 set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study DEPENDS study_breakage_resume)
-# The report stage alone, on a generated study with known answers.
-add_test(NAME report_breakage_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_report_breakage.py)
+# The report stage alone, on a generated study with known answers (Python only: the same in
+# both builds, so run in the Release one).
+if(NOT DEM_SANITIZE)
+  add_test(NAME report_breakage_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_report_breakage.py)
+endif()
 
 # The validation scenes of data/scenes/ run through `dem run`, their files checked with h5py.
 foreach(case binary_collision jkr_head_on wall_bounce)
