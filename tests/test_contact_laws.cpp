@@ -1,4 +1,4 @@
-// Pure contact-law tests against the analytic reference values of DESIGN.md section 2
+// Pure contact-law tests against the analytic reference values of docs/physics.md
 // (paper parameters: d = 1e-4 m, E = 1e8 Pa, nu = 0.3, gamma = 0.25e-3 J/m^2, standard
 // modulus mixing E* = E / (2 (1 - nu^2))).
 #include <doctest/doctest.h>
@@ -33,7 +33,7 @@ void check_close(double computed, double reference, double relative = 1e-5) {
 
 }  // namespace
 
-TEST_CASE("JKR law reproduces the reference table of DESIGN.md") {
+TEST_CASE("JKR law reproduces the reference table of docs/physics.md") {
   const auto jkr = paper_jkr(dem::JkrRuptureAt::force_minimum);
   CHECK(jkr.params().effective_modulus_pa == doctest::Approx(5.4945e7).epsilon(1e-5));
   // Against the table: its values have 5-6 significant figures, so each is compared to
@@ -168,7 +168,7 @@ TEST_CASE("JKR damping opposes the normal velocity and vanishes for beta = 0") {
   CHECK(dem::tsuji_beta_for_restitution(1.0) == 0.0);
 }
 
-TEST_CASE("linear spring-dashpot: damping for restitution and contact time (DESIGN.md values)") {
+TEST_CASE("linear spring-dashpot: damping for restitution and contact time (docs/physics.md values)") {
   const double k = 2e7 * kMass * 9.81 / kDiameter;
   check_close(k, 1540.95, 1e-5);
   const double m_star = 0.5 * kMass;

@@ -132,7 +132,7 @@ TEST_CASE_TEMPLATE("a particle bouncing on the elastic wall at rest keeps its en
 TEST_CASE_TEMPLATE("undamped head-on JKR collision sticks at 0.98 and separates at 1.02 of the sticking velocity",
                    K, DEM_INTEGRATOR_KINDS) {
   // Sticking velocity of the undamped law with force-minimum rupture: sqrt(2 W / m*),
-  // W = 5.5801e-17 J (DESIGN.md), 5.331e-4 m/s.
+  // W = 5.5801e-17 J (docs/physics.md), 5.331e-4 m/s.
   const double v_stick = 5.331e-4;
   const double m_star = 0.5 * paper_mass();
   const double w = 0.5 * m_star * v_stick * v_stick;

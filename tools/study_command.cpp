@@ -35,7 +35,7 @@ namespace dem {
 
 namespace {
 
-constexpr double kContactTime = 1.5868e-6;  // t_c of the paper's linear contact (DESIGN.md)
+constexpr double kContactTime = 1.5868e-6;  // t_c of the paper's linear contact (docs/physics.md)
 
 struct Setting {
   std::string integrator;  // fixed | multirate | hybrid

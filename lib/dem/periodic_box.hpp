@@ -1,5 +1,5 @@
 #pragma once
-// The box is periodic in x and y (DESIGN.md section 2): a pair vector's nearest image.
+// The box is periodic in x and y (docs/physics.md): a pair vector's nearest image.
 #include <cmath>
 
 #include "dem/vec3.hpp"

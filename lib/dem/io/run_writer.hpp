@@ -1,5 +1,5 @@
 #pragma once
-// HDF5 output of one run (layout: docs/output.md, DESIGN.md section 3). Written
+// HDF5 output of one run (layout: docs/output.md). Written
 // incrementally: /series and /events are chunked, extendible datasets that grow with each
 // append, and flush() makes everything appended so far durable, so a run killed midway
 // leaves a readable file up to its last flush.
