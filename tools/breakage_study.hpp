@@ -20,14 +20,6 @@ struct RunSpec {
   std::string id() const;  // e.g. "perturbed-multirate-phi5-r3": its folder under OUT/runs/
 };
 
-// The series columns each run writes (OUT/runs/ID/series.csv), in order.
-inline const std::vector<std::string>& series_columns() {
-  static const std::vector<std::string> columns = {
-      "t_star", "t_s", "cluster_fraction_bonds", "cluster_fraction_contacts", "bond_count",
-      "ke_agglomerate_over_surface", "com_z_over_d"};
-  return columns;
-}
-
 // A CSV file with a header row, as written by the study: columns by name.
 struct Table {
   std::vector<std::string> header;
