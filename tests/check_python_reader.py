@@ -13,7 +13,8 @@ For each file (a run with snapshots, from tests/CMakeLists.txt):
 - bonds_at(t) equals a replay of the events with a plain dict, at every sample and event
   time, and its size equals /series/bond_count at every sample; at the checkpoint it
   equals the bonds the engine saved there; bond_graph(t)'s largest component / N0 equals
-  /series/cluster_fraction_bonds at every sample;
+  /series/cluster_fraction_bonds at every sample; if the snapshots hold the engine's
+  `bonds` and per-particle `bond_count`, they equal the replay at the snapshot's time;
 - a missing file, a non-HDF5 file and an HDF5 file that is not a dem run raise exceptions
   naming the file; the context manager closes the file.
 All comparisons are exact: the package must return the stored numbers, not recomputed ones.
@@ -235,6 +236,18 @@ def check_bonds(run, f, name):
     cohesive = [k for k, m in enumerate(materials) if m.get("cohesive")]
     expected_nodes = sorted(int(p) for p in np.flatnonzero(np.isin(types, cohesive)))
     check(sorted(run.bond_graph(0.0).nodes) == expected_nodes, f"{name}: bond_graph nodes are not the cohesive particles")
+    # Snapshots that carry the engine's own bond list (`bonds`, M x 2) and per-particle bond
+    # counts (`bond_count`) must agree with the replay at the snapshot's time.
+    for k in range(run.snapshot_count):
+        snap = run.snapshot(index=k)
+        if "bonds" in snap:
+            saved = sorted(tuple(p) for p in np.sort(snap["bonds"], axis=1).tolist())
+            check([tuple(p) for p in run.bonds_at(snap.t).tolist()] == saved,
+                  f"{name}: bonds_at(snapshot {snap.name} time) != the snapshot's bonds")
+        if "bond_count" in snap:
+            degree = np.zeros(len(snap["bond_count"]), dtype=np.int64)
+            np.add.at(degree, run.bonds_at(snap.t).ravel().astype(np.int64), 1)
+            check(np.array_equal(degree, snap["bond_count"]), f"{name}: snapshot {snap.name} bond_count != degrees")
     # The checkpoint's saved bonds, written by the engine from its bond network.
     for slot in run.checkpoint_slots:
         system = f["checkpoint"][str(slot)]["system"]
