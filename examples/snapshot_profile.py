@@ -61,7 +61,8 @@ def main(run_path, out_path, t=None):
         d, domain = run.d, run.scene["domain"]
         z, fraction, temperature = profiles(snap.position[:, 2], snap.velocity, diameters(run, snap), d,
                                             domain["x_length"] * domain["y_length"])
-        title = f"{os.path.basename(run_path)}: snapshot {snap.name}, t = {snap.t:.6g} s (t* = {snap.t / run.period:.4g})"
+        title = (f"{os.path.basename(run_path)}: snapshot {snap.name}, "
+                 f"t = {snap.t:.6g} s (t* = {snap.t / run.period:.4g})")
     fig, (left, right) = plt.subplots(1, 2, sharey=True, figsize=(6, 4), dpi=200, layout="constrained")
     left.plot(fraction, z / d, drawstyle="steps-mid")
     left.set_xlabel("packing fraction")

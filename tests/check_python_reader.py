@@ -69,7 +69,8 @@ def same_array(exposed, dataset, where):
     ok = (isinstance(exposed, np.ndarray) and exposed.dtype == raw.dtype and exposed.shape == raw.shape
           and np.array_equal(exposed, raw, equal_nan=raw.dtype.kind == "f"))
     check(ok, f"{where}: the package's array differs from h5py's "
-              f"({getattr(exposed, 'dtype', type(exposed))} {getattr(exposed, 'shape', '')} vs {raw.dtype} {raw.shape})")
+              f"({getattr(exposed, 'dtype', type(exposed))} {getattr(exposed, 'shape', '')} "
+              f"vs {raw.dtype} {raw.shape})")
 
 
 def check_datasets(run, f, name):
@@ -99,7 +100,8 @@ def check_datasets(run, f, name):
             check(column in events, f"{where}: no column in events()")
             if column == "kind":
                 kind = events["kind"]
-                check(list(kind.cat.categories) == ["formed", "ruptured"], f"{where}: categories {list(kind.cat.categories)}")
+                check(list(kind.cat.categories) == ["formed", "ruptured"],
+                      f"{where}: categories {list(kind.cat.categories)}")
                 check(np.array_equal(kind.cat.codes.to_numpy(), obj[()].astype(np.int8)), f"{where}: codes differ")
                 check(((kind == "ruptured").to_numpy() == (obj[()] == 1)).all(), f"{where}: 'ruptured' is not kind 1")
             elif column in events:
@@ -153,7 +155,8 @@ def check_datasets(run, f, name):
             check(set(values) == set(raw.attrs) | {p for p, o in _datasets(raw)},
                   f"{name}:/checkpoint/{s}/{group}: keys {sorted(values)}")
     latest = f["checkpoint"].attrs["latest"]
-    check(run.checkpoint().slot == latest and run.checkpoint().latest == latest, f"{name}: checkpoint() is not slot {latest}")
+    check(run.checkpoint().slot == latest and run.checkpoint().latest == latest,
+          f"{name}: checkpoint() is not slot {latest}")
     return len(seen)
 
 
@@ -210,7 +213,8 @@ def replay_bonds(events, t):
 def check_bonds(run, f, name):
     ev = f["events"]
     events = list(zip(ev["t"][()].tolist(), ev["i"][()].tolist(), ev["j"][()].tolist(), ev["kind"][()].tolist()))
-    check(sum(1 for e in events if e[3] == 1) > 0, f"{name}: no ruptures in the test run (bonds_at would be checked on formation only)")
+    check(sum(1 for e in events if e[3] == 1) > 0,
+          f"{name}: no ruptures in the test run (bonds_at would be checked on formation only)")
     series_t = f["series/t"][()]
     bond_count = f["series/bond_count"][()]
     cluster_fraction = f["series/cluster_fraction_bonds"][()]
@@ -218,12 +222,15 @@ def check_bonds(run, f, name):
     probes = sorted(set(series_t.tolist()) | {e[0] for e in events} | {-1.0, 1e9})
     for t in probes:
         got = run.bonds_at(t)
-        check(got.dtype == np.uint32 and got.ndim == 2 and got.shape[1] == 2, f"{name}: bonds_at({t}) shape {got.shape}")
-        check([tuple(p) for p in got.tolist()] == replay_bonds(events, t), f"{name}: bonds_at({t!r}) differs from the replay")
+        check(got.dtype == np.uint32 and got.ndim == 2 and got.shape[1] == 2,
+              f"{name}: bonds_at({t}) shape {got.shape}")
+        check([tuple(p) for p in got.tolist()] == replay_bonds(events, t),
+              f"{name}: bonds_at({t!r}) differs from the replay")
     for k, t in enumerate(series_t):
         got = run.bonds_at(t)
         # Exact: bond_count is the engine's own count at the sample, stored as a double.
-        check(len(got) == bond_count[k], f"{name}: sample {k} (t = {t!r}): bonds_at {len(got)}, /series/bond_count {bond_count[k]}")
+        check(len(got) == bond_count[k],
+              f"{name}: sample {k} (t = {t!r}): bonds_at {len(got)}, /series/bond_count {bond_count[k]}")
         graph = run.bond_graph(t)
         largest = max(len(c) for c in run.clusters(t))
         # The engine divides the same two integers: equal to the last bit.
@@ -235,7 +242,8 @@ def check_bonds(run, f, name):
     types = f["snapshots"][sorted(f["snapshots"].keys(), key=int)[0]]["type"][()]
     cohesive = [k for k, m in enumerate(materials) if m.get("cohesive")]
     expected_nodes = sorted(int(p) for p in np.flatnonzero(np.isin(types, cohesive)))
-    check(sorted(run.bond_graph(0.0).nodes) == expected_nodes, f"{name}: bond_graph nodes are not the cohesive particles")
+    check(sorted(run.bond_graph(0.0).nodes) == expected_nodes,
+          f"{name}: bond_graph nodes are not the cohesive particles")
     # Snapshots that carry the engine's own bond list (`bonds`, M x 2) and per-particle bond
     # counts (`bond_count`) must agree with the replay at the snapshot's time.
     for k in range(run.snapshot_count):
@@ -253,7 +261,8 @@ def check_bonds(run, f, name):
         system = f["checkpoint"][str(slot)]["system"]
         saved = sorted(zip(system["bond_i"][()].tolist(), system["bond_j"][()].tolist()))
         t = f["checkpoint"][str(slot)]["run"].attrs["time"]
-        check([tuple(p) for p in run.bonds_at(t).tolist()] == saved, f"{name}: bonds_at(checkpoint {slot} time) != saved bonds")
+        check([tuple(p) for p in run.bonds_at(t).tolist()] == saved,
+              f"{name}: bonds_at(checkpoint {slot} time) != saved bonds")
     return len(events), sum(1 for e in events if e[3] == 1), len(series_t)
 
 
