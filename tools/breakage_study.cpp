@@ -42,6 +42,7 @@
 #include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "output_file_check.hpp"
 #include "progress_line.hpp"
 
 extern char** environ;
@@ -289,10 +290,14 @@ int breakage_study_command(const BreakageStudyRequest& request) {
     return refuse(fmt::format("unknown --compare-protocol '{}'", request.compare_protocol));
 
   const fs::path out(request.out_dir);
-  std::error_code ec;
-  fs::create_directories(out / "runs", ec);
-  if (ec || !fs::is_directory(out / "runs"))
-    return std::fprintf(stderr, "dem study breakage: cannot use %s as the study's folder\n", out.c_str()), 1;
+  if (const auto problem = output_folder_problem(request.out_dir))
+    return refuse(fmt::format("--out-dir {}: {}", request.out_dir, *problem));
+  if (!request.report_script.empty()) {
+    for (const std::string& file : {std::string("/usr/bin/python3"), request.report_script})
+      if (!fs::is_regular_file(file)) return refuse(fmt::format("{}: no such file (the report needs it)", file));
+    if (const auto problem = output_folder_problem(request.docs_dir))
+      return refuse(fmt::format("--docs {}: {}", request.docs_dir, *problem));
+  }
   const std::vector<RunSpec> runs = plan(request);
 
   // 0. Bad input is found before any work: every run's scene and the preparation's, the
@@ -316,6 +321,12 @@ int breakage_study_command(const BreakageStudyRequest& request) {
     return 2;
   }
 
+  // The input is good: now the study's folder.
+  std::error_code ec;
+  fs::create_directories(out / "runs", ec);
+  if (ec || !fs::is_directory(out / "runs"))
+    return std::fprintf(stderr, "dem study breakage: cannot use %s as the study's folder\n", out.c_str()), 1;
+
   // 1. The settled protocol's beds, one child `dem run` per seed not yet prepared.
   std::vector<std::uint64_t> seeds;
   for (const RunSpec& r : runs)
@@ -333,7 +344,7 @@ int breakage_study_command(const BreakageStudyRequest& request) {
       const fs::path target = prepared_file(out, to_prepare[k]);
       const fs::path partial = target.string() + ".partial.h5";
       std::vector<std::string> argv = {fs::read_symlink("/proc/self/exe").string(), "run", request.settling_scene,
-                                       "--quiet", "--out", partial.string(), "--set",
+                                       "--quiet", "--force", "--out", partial.string(), "--set",
                                        fmt::format("particles.lattice.seed={}", to_prepare[k])};
       for (const std::string& o : request.settling_overrides) {
         argv.push_back("--set");

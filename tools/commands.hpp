@@ -12,12 +12,16 @@ struct RunRequest {
   std::vector<std::string> overrides;  // --set key=value
   std::string output_path;             // empty: <scene name>.h5 in the current directory
   std::string resume_path;             // --resume FILE.h5: continue that run (scene_path empty)
+  bool force = false;                  // --force: replace an existing output file
+  std::string log_path;                // --log FILE: the batch log, also to this file (empty: none)
+  double checkpoint_every_s = 60.0;    // --checkpoint-every: wall seconds between checkpoints (0: off)
   bool progress = true;                // a progress line when stderr is a terminal
+  bool batch_log = true;               // the batch log on stdout when it is not a terminal
 };
 int run_command(const RunRequest& request);
 
 struct BenchRequest {
-  std::string scene_path;              // the paper's scene
+  std::string scene_path;              // the paper's scene (dem_main: dem's paper.toml by default)
   std::vector<std::string> overrides;
   double dt_s = 3.17e-8;
   int windows = 5;                     // timed windows per case
@@ -27,17 +31,19 @@ struct BenchRequest {
 int bench_command(const BenchRequest& request);
 
 struct StudyRequest {
-  std::string scene_path = "data/scenes/paper.toml";
-  std::string gas_scene_path = "data/scenes/granular_gas.toml";
-  std::string docs_dir = "docs";
-  std::string plot_script = "tools/plot_work_precision.py";
+  // The paths of dem's data (dem_main fills them: data_paths.hpp).
+  std::string scene_path;              // the paper's scene
+  std::string gas_scene_path;          // the granular gas
+  std::string docs_dir = "work_precision";  // the report; "docs" regenerates the committed one
+  std::string plot_script;             // plot_work_precision.py
   bool quick = false;  // fixed ladder down to t_c/800 only
 };
 int study_command(const StudyRequest& request);
 
 struct BreakageStudyRequest {
-  std::string scene_path = "data/scenes/paper.toml";
-  std::string settling_scene = "data/scenes/settling.toml";  // the settled protocol's preparation
+  // Scene and script paths: dem_main fills in dem's own (data_paths.hpp) when not given.
+  std::string scene_path;                       // the paper's scene
+  std::string settling_scene;                   // the settled protocol's preparation
   std::vector<std::string> overrides;           // --set key=value, applied to every run
   std::vector<std::string> settling_overrides;  // --set-settling key=value, applied to the preparation
   std::vector<std::string> protocols = {"lattice", "perturbed", "settled"};
@@ -55,8 +61,8 @@ struct BreakageStudyRequest {
   double compare_phi = 5.0;
   std::size_t bootstrap_samples = 2000;
   std::string out_dir = "breakage_study";   // the runs' files and the kinetics
-  std::string docs_dir = "docs";            // the report: reproduction.md and figures/
-  std::string report_script = "tools/report_breakage.py";  // empty: no report
+  std::string docs_dir = "breakage_study/report";  // the report: reproduction.md and figures/
+  std::string report_script;                // report_breakage.py; empty: no report
   unsigned jobs = 1;                   // runs at once (threads)
   std::string command_line;            // as typed, for the report
 };

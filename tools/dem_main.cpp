@@ -1,15 +1,22 @@
-// The `dem` program: dem run | dem bench. See docs/ and `dem --help`.
+// The `dem` program: dem run | dem bench | dem study. See docs/ and `dem --help`.
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <optional>
 #include <string>
 #include <thread>
 #include <cstdio>
 
 #include "commands.hpp"
+#include "data_paths.hpp"
+
+#ifndef DEM_VERSION
+#define DEM_VERSION "unknown"
+#endif
 
 int main(int argc, char** argv) {
   CLI::App app{"dem: discrete element simulation of a cohesive agglomerate in a vibrated granular bed"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", "dem " DEM_VERSION, "Print the version and exit");
 
   dem::RunRequest run;
   bool quiet = false;
@@ -22,13 +29,18 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--set", run.overrides, "Override a scene key: --set dotted.key=value (repeatable)")
       ->type_name("KEY=VALUE");
   run_cmd->add_option("--out", run.output_path, "Output file (default: <scene name>.h5 in the current directory)");
-  run_cmd->add_flag("--quiet", quiet, "No progress line");
+  run_cmd->add_flag("--force", run.force, "Replace the output file if it exists");
+  run_cmd->add_option("--log", run.log_path, "Also write the batch log (one line per sample) to FILE")
+      ->type_name("FILE");
+  run_cmd->add_option("--checkpoint-every", run.checkpoint_every_s,
+                      "Also checkpoint at the first sample after this many wall-clock seconds (0: off)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber)->type_name("SECONDS");
+  run_cmd->add_flag("--quiet", quiet, "No progress line and no batch log on stdout");
 
   dem::BenchRequest bench;
   bool small_only = false;
   CLI::App* bench_cmd = app.add_subcommand("bench", "Speed of the fixed-step engine on the paper's scene");
-  bench_cmd->add_option("scene", bench.scene_path, "Scene file")->capture_default_str();
-  bench.scene_path = "data/scenes/paper.toml";
+  CLI::Option* bench_scene = bench_cmd->add_option("scene", bench.scene_path, "Scene file (default: dem's paper.toml)");
   bench_cmd->add_option("--set", bench.overrides, "Override a scene key (repeatable)")->type_name("KEY=VALUE");
   bench_cmd->add_option("--dt", bench.dt_s, "Time step (s)")->capture_default_str();
   bench_cmd->add_option("--windows", bench.windows, "Timed windows per case")->capture_default_str();
@@ -39,16 +51,20 @@ int main(int argc, char** argv) {
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");
   CLI::App* wp_cmd = study_cmd->add_subcommand("work-precision", "Error against wall time for every integrator");
   study_cmd->require_subcommand(1);
-  wp_cmd->add_option("--scene", study.scene_path, "The paper's scene")->capture_default_str();
-  wp_cmd->add_option("--docs", study.docs_dir, "Where to write the report")->capture_default_str();
+  CLI::Option* wp_scene = wp_cmd->add_option("--scene", study.scene_path, "The paper's scene (default: dem's paper.toml)");
+  CLI::Option* wp_gas = wp_cmd->add_option("--gas-scene", study.gas_scene_path,
+                                           "The granular gas (default: dem's granular_gas.toml)");
+  wp_cmd->add_option("--docs", study.docs_dir, "Where to write the report (docs: the committed one)")
+      ->capture_default_str();
   wp_cmd->add_flag("--quick", study.quick, "Fixed ladder down to t_c/800 only");
   dem::BreakageStudyRequest breakage;
   breakage.jobs = std::max(1u, std::thread::hardware_concurrency());  // all local cores
   CLI::App* breakage_cmd = study_cmd->add_subcommand(
       "breakage", "Sweep phi, fit the first-order breakage rate k_d and ln k_d against phi (docs/breakage.md)");
-  breakage_cmd->add_option("--scene", breakage.scene_path, "The scene (the paper's)")->capture_default_str();
-  breakage_cmd->add_option("--settling-scene", breakage.settling_scene, "The settled protocol's preparation")
-      ->capture_default_str();
+  CLI::Option* breakage_scene =
+      breakage_cmd->add_option("--scene", breakage.scene_path, "The scene (default: dem's paper.toml)");
+  CLI::Option* settling_scene = breakage_cmd->add_option("--settling-scene", breakage.settling_scene,
+                                                         "The settled protocol's preparation (default: dem's settling.toml)");
   breakage_cmd->add_option("--protocol", breakage.protocols, "Initial-state protocols: lattice, perturbed, settled")
       ->delimiter(',')->capture_default_str();
   breakage_cmd->add_option("--phi", breakage.phi, "Energy ratios to run")->delimiter(',')->capture_default_str();
@@ -72,9 +88,10 @@ int main(int argc, char** argv) {
   breakage_cmd->add_option("--set-settling", breakage.settling_overrides, "Override a key of the preparation")
       ->type_name("KEY=VALUE");
   breakage_cmd->add_option("--out-dir", breakage.out_dir, "The study's files (runs, kinetics)")->capture_default_str();
-  breakage_cmd->add_option("--docs", breakage.docs_dir, "Where the report goes (reproduction.md, figures/)")
-      ->capture_default_str();
-  breakage_cmd->add_option("--report", breakage.report_script, "Report script (empty: no report)")->capture_default_str();
+  CLI::Option* breakage_docs = breakage_cmd->add_option(
+      "--docs", breakage.docs_dir, "Where the report goes, reproduction.md and figures/ (default: <out-dir>/report)");
+  CLI::Option* report_script = breakage_cmd->add_option(
+      "--report", breakage.report_script, "Report script (default: dem's report_breakage.py; empty: no report)");
   breakage_cmd->add_option("--jobs,-j", breakage.jobs, "Runs at once, one thread each")->capture_default_str()->check(CLI::Range(1u, 1024u));
 
   try {
@@ -84,19 +101,54 @@ int main(int argc, char** argv) {
     const int status = app.exit(e);
     return status == 0 ? 0 : 2;
   }
+  // Defaults from dem's own data (data_paths.hpp), for the options not given; a path given
+  // on the command line is the user's, relative to the current folder.
+  std::optional<dem::DataPaths> data;
+  std::string looked_in;
+  bool data_missing = false;
+  auto from_data = [&](CLI::Option* option, std::string& target, const std::string& file, bool is_scene) {
+    if (option->count() > 0) return;
+    if (!data) data = dem::find_data_paths(&looked_in);
+    if (!data) {
+      std::fprintf(stderr, "dem: cannot find dem's data for the default of %s (%s; looked in %s): give %s\n",
+                   option->get_name().c_str(), file.c_str(), looked_in.c_str(), option->get_name().c_str());
+      data_missing = true;
+      return;
+    }
+    target = is_scene ? data->scene(file) : data->tool(file);
+  };
   if (*run_cmd) {
     if (run.scene_path.empty() == run.resume_path.empty()) {
       std::fprintf(stderr, "dem run: give a scene file or --resume FILE.h5 (not both)\n");
       return 2;
     }
     run.progress = !quiet;
+    run.batch_log = !quiet;
     return dem::run_command(run);
   }
   if (*breakage_cmd) {
     for (int k = 0; k < argc; ++k) breakage.command_line += (k ? " " : "") + std::string(argv[k]);
+    from_data(breakage_scene, breakage.scene_path, "paper.toml", true);
+    from_data(settling_scene, breakage.settling_scene, "settling.toml", true);
+    from_data(report_script, breakage.report_script, "report_breakage.py", false);
+    if (data_missing) return 2;
+    if (breakage_docs->count() == 0) breakage.docs_dir = breakage.out_dir + "/report";
     return dem::breakage_study_command(breakage);
   }
-  if (*study_cmd) return dem::study_command(study);
+  if (*study_cmd) {
+    from_data(wp_scene, study.scene_path, "paper.toml", true);
+    from_data(wp_gas, study.gas_scene_path, "granular_gas.toml", true);
+    if (!data) data = dem::find_data_paths(&looked_in);
+    if (!data) {
+      std::fprintf(stderr, "dem: cannot find dem's plot script plot_work_precision.py (looked in %s)\n", looked_in.c_str());
+      return 2;
+    }
+    study.plot_script = data->tool("plot_work_precision.py");
+    if (data_missing) return 2;
+    return dem::study_command(study);
+  }
+  from_data(bench_scene, bench.scene_path, "paper.toml", true);
+  if (data_missing) return 2;
   bench.large_bed = !small_only;
   return dem::bench_command(bench);
 }

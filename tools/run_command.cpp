@@ -1,4 +1,5 @@
-// `dem run SCENE.toml [--set key=value]... [--out FILE.h5]`: the main job.
+// `dem run SCENE.toml [--set key=value]... [--out FILE.h5] [--force] [--log FILE]
+// [--checkpoint-every SECONDS]`: the main job.
 // `dem run --resume FILE.h5 [--set run.periods=P | --set run.time=T]`: continue a run from
 // its latest checkpoint, in place (docs/output.md, "/checkpoint"; docs/reliability.md).
 #include <algorithm>
@@ -24,7 +25,10 @@
 #include "dem/scene/initial_state.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "dem/integrators/hybrid.hpp"
+#include "output_file_check.hpp"
 #include "progress_line.hpp"
+#include "run_log.hpp"
 
 #ifndef DEM_VERSION
 #define DEM_VERSION "unknown"
@@ -112,6 +116,19 @@ std::uint64_t next_checkpoint_index(double t, double interval) {
   return static_cast<std::uint64_t>(std::floor(t / interval * (1.0 + 1e-12))) + 1;
 }
 
+// Particles advanced, summed over macro steps: those integrated and those the hybrid
+// integrator flew ballistically (N per macro step whatever the integrator).
+struct ParticleSteps {
+  std::uint64_t integrated = 0, ballistic = 0;
+  std::uint64_t total() const { return integrated + ballistic; }
+};
+ParticleSteps particle_steps_of(const Integrator& integrator) {
+  ParticleSteps p;
+  p.integrated = integrator.stats().particle_steps;
+  if (const auto* hybrid = dynamic_cast<const Hybrid*>(&integrator)) p.ballistic = hybrid->hybrid_stats().free_particle_steps;
+  return p;
+}
+
 }  // namespace
 
 int run_command(const RunRequest& request) {
@@ -134,6 +151,14 @@ int run_command(const RunRequest& request) {
     }
     return true;
   };
+  auto log_path_usable = [&] {
+    if (request.log_path.empty()) return true;
+    auto problem = folder_problem(request.log_path);
+    if (!problem && std::filesystem::is_directory(request.log_path)) problem = "it is a folder; give a file name";
+    if (problem) std::fprintf(stderr, "dem: --log %s: %s\n", request.log_path.c_str(), problem->c_str());
+    return !problem;
+  };
+  std::size_t samples_in_file = 0;  // of a resumed run, for the report
   try {
     if (resuming) {
       output_path = request.resume_path;
@@ -159,11 +184,13 @@ int run_command(const RunRequest& request) {
         return 2;
       };
       if (const auto problem = read_problem_in_child(output_path, false)) return refuse(*problem);
+      if (!log_path_usable()) return 2;
       try {
         file = read_run_file(output_path);
       } catch (const std::exception& e) {
         return refuse(e.what());
       }
+      samples_in_file = file.series_length;
       scene = load_scene_text(file.scene_toml, output_path + " (scene attribute)", request.overrides);
       // The state comes from the checkpoint; but an agglomerate selected as the particles
       // nearest the centre in an imported state needs that state again to know its members.
@@ -211,10 +238,16 @@ int run_command(const RunRequest& request) {
       resume_point = at;
     } else {
       scene = load_scene_file(request.scene_path, request.overrides);
+      output_path = request.output_path.empty() ? default_output_path(request.scene_path) : request.output_path;
+      if (const auto problem = run_file_problem(output_path, request.force)) {
+        std::fprintf(stderr, "dem: %s %s: %s\n", request.output_path.empty() ? "output (default)" : "--out",
+                     output_path.c_str(), problem->c_str());
+        return 2;
+      }
+      if (!log_path_usable()) return 2;
       if (!start_writer()) return 1;
       system = std::make_unique<System>(scene);
       integrator = make_integrator(scene, *system);
-      output_path = request.output_path.empty() ? default_output_path(request.scene_path) : request.output_path;
     }
   } catch (const SceneError& e) {
     std::fprintf(stderr, "dem: %s\n", e.what());
@@ -224,6 +257,14 @@ int run_command(const RunRequest& request) {
     return 2;
   }
 
+  // The batch log: everything about the input is known good now.
+  std::unique_ptr<RunLog> run_log;
+  try {
+    run_log = std::make_unique<RunLog>(request.batch_log && !isatty(fileno(stdout)), request.log_path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dem: %s\n", e.what());
+    return 1;
+  }
   try {
     if (resume_point)
       writer->resume(output_path, sample_columns(), *resume_point);
@@ -264,8 +305,9 @@ int run_command(const RunRequest& request) {
   }
   file = RunFile{};  // the event log now lives in the bond network
   const double start_time = system->time();
-  const std::uint64_t particle_steps_at_start = integrator->stats().particle_steps;
+  const ParticleSteps particle_steps_at_start = particle_steps_of(*integrator);
   double last_checkpoint_time = from_checkpoint ? system->time() : -1.0;
+  auto last_checkpoint_wall = std::chrono::steady_clock::now();
   ProgressLine progress(request.progress);
 
   // One sample: /series row, new events, snapshot when due (the writer flushes after it, so
@@ -276,7 +318,9 @@ int run_command(const RunRequest& request) {
   } file_observer;
   file_observer.write = [&](const System& sys, std::span<const graph::BondEvent> events) {
     if (!events.empty()) writer->append_events(events);
-    writer->append_sample(sample_values(measure(sys)));
+    const Sample sample = measure(sys);
+    writer->append_sample(sample_values(sample));
+    if (run_log->enabled()) run_log->line(sample, integrator->stats().macro_steps);
     if (scene.snapshot_interval_s &&
         sys.time() >= static_cast<double>(snapshots_taken) * *scene.snapshot_interval_s - 1e-9 * sample_interval) {
       write_snapshot(*writer, sys);
@@ -300,15 +344,23 @@ int run_command(const RunRequest& request) {
     writer->write_checkpoint(c);
     next_checkpoint = next_checkpoint_index(system->time(), checkpoint_interval);
     last_checkpoint_time = system->time();
+    last_checkpoint_wall = std::chrono::steady_clock::now();
   };
+  // Due on the simulated-time schedule (output.checkpoint_interval), or when the wall time
+  // since the last one reaches --checkpoint-every: a kill loses at most about that much work.
   auto checkpoint_due = [&] {
-    return system->time() >= static_cast<double>(next_checkpoint) * checkpoint_interval * (1.0 - 1e-12);
+    const bool wall_due = request.checkpoint_every_s > 0.0 &&
+                          std::chrono::duration<double>(std::chrono::steady_clock::now() - last_checkpoint_wall).count() >=
+                              request.checkpoint_every_s;
+    return wall_due ||
+           system->time() >= static_cast<double>(next_checkpoint) * checkpoint_interval * (1.0 - 1e-12);
   };
 
   int status = 0;
   int stopped_by = 0;
   bool stop_announced = false;
   try {
+    if (run_log->enabled()) run_log->header();
     if (!from_checkpoint) {
       loop.take_sample();
       take_checkpoint();
@@ -333,7 +385,7 @@ int run_command(const RunRequest& request) {
                            system->time(), 100.0 * system->time() / end_time,
                            period > 0 ? fmt::format("  t* = {:.4f}", system->time() / period) : std::string(),
                            bonds ? bonds->bond_count() : 0, bonds ? bonds->event_count() : 0,
-                           static_cast<double>(integrator->stats().particle_steps - particle_steps_at_start) /
+                           static_cast<double>(particle_steps_of(*integrator).total() - particle_steps_at_start.total()) /
                                std::max(elapsed, 1e-9),
                            elapsed * (1.0 - done) / std::max(done, 1e-9));
       });
@@ -406,7 +458,15 @@ int run_command(const RunRequest& request) {
   const IntegratorStats& stats = integrator->stats();
   std::printf("dem run: %s -> %s%s\n", resuming ? "(resumed)" : request.scene_path.c_str(), output_path.c_str(),
               status ? " (incomplete)" : "");
-  if (resuming) std::printf("  resumed at t = %.9g s\n", start_time);
+  if (resuming) {
+    // The samples after the checkpoint were cut from the file and are computed again.
+    const std::uint64_t at = from_checkpoint ? resume_point->samples : 0;
+    const std::uint64_t recomputed = samples_in_file > at ? samples_in_file - at : 0;
+    std::printf("  resumed from %s (sample %llu; the file held %zu samples, %llu after the checkpoint are recomputed)\n",
+                from_checkpoint ? fmt::format("the checkpoint at t = {:.9g} s", start_time).c_str()
+                                : "the start: the file had no checkpoint",
+                static_cast<unsigned long long>(at), samples_in_file, static_cast<unsigned long long>(recomputed));
+  }
   std::printf("  particles %zu, agglomerate N0 = %zu, integrator %s, dt = %.4g s\n", system->particles().size(),
               system->cohesive_particles().size(), integrator->kind().c_str(), integrator->next_step_size());
   std::printf("  simulated %.6g s%s in %llu steps, %llu samples\n", system->time(),
@@ -424,8 +484,16 @@ int run_command(const RunRequest& request) {
     line.pop_back();
     std::printf("%s\n", line.c_str());
   }
-  std::printf("  wall time %.3f s, %.3g particle-steps/s, %llu neighbour rebuilds\n", wall_s,
-              static_cast<double>(stats.particle_steps - particle_steps_at_start) / std::max(wall_s, 1e-9),
+  // Every particle advanced counts, integrated or flown ballistically: the hybrid's saved work
+  // shows as speed, comparable with a fixed run's.
+  const ParticleSteps particle_steps_now = particle_steps_of(*integrator);
+  const std::uint64_t advanced = particle_steps_now.total() - particle_steps_at_start.total();
+  const std::uint64_t ballistic = particle_steps_now.ballistic - particle_steps_at_start.ballistic;
+  std::printf("  wall time %.3f s, %.3g particle-steps/s (%.1f %% ballistic; %llu particle-steps), %llu neighbour "
+              "rebuilds\n",
+              wall_s, static_cast<double>(advanced) / std::max(wall_s, 1e-9),
+              advanced ? 100.0 * static_cast<double>(ballistic) / static_cast<double>(advanced) : 0.0,
+              static_cast<unsigned long long>(advanced),
               static_cast<unsigned long long>(system->neighbor_search().build_count()));
   return status;
 }

@@ -29,6 +29,7 @@
 #include "dem/integrators/integrator.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "output_file_check.hpp"
 #include "reference_problems.hpp"
 
 namespace dem {
@@ -219,6 +220,24 @@ std::string sci(double x) { return std::isfinite(x) ? fmt::format("{:.2e}", x) :
 }  // namespace
 
 int study_command(const StudyRequest& request) {
+  // Every input before any work: the scenes as the study loads them, the plot script and its
+  // interpreter, the report's folder.
+  try {
+    (void)load_scene_file(request.scene_path, {"vibration.phi=17", "run.periods=0.05"});
+    (void)load_scene_file(request.gas_scene_path);
+  } catch (const SceneError& e) {
+    std::fprintf(stderr, "dem: %s\n", e.what());
+    return 2;
+  }
+  for (const std::string& file : {std::string("/usr/bin/python3"), request.plot_script})
+    if (!std::filesystem::is_regular_file(file)) {
+      std::fprintf(stderr, "dem study work-precision: %s: no such file (the plot needs it)\n", file.c_str());
+      return 2;
+    }
+  if (const auto problem = output_folder_problem(request.docs_dir)) {
+    std::fprintf(stderr, "dem study work-precision: --docs %s: %s\n", request.docs_dir.c_str(), problem->c_str());
+    return 2;
+  }
   const auto settings = ladder(request.quick);
   std::printf("dem study work-precision: %zu settings%s\n", settings.size(), request.quick ? " (quick)" : "");
 
@@ -336,7 +355,7 @@ int study_command(const StudyRequest& request) {
     std::ofstream md(md_path);
     md << "# Work and precision\n\n"
           "What accuracy costs in time, for each integrator. Produced by\n\n"
-          "    build/tools/dem study work-precision" << (request.quick ? " --quick" : "") << "\n\n"
+          "    build/tools/dem study work-precision --docs docs" << (request.quick ? " --quick" : "") << "\n\n"
           "on this machine (2-core shared VM: wall times are indicative, ratios within this one run are what "
           "count). The plot, `work_precision.png`, shows each integrator's error against its wall time; the raw "
           "figures are in `work_precision.csv`.\n\n";
