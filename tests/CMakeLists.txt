@@ -58,7 +58,7 @@ if(NOT DEM_PYTHON_H5PY EQUAL 0)
 endif()
 set(DEM_PAPER_SHORT ${CMAKE_CURRENT_BINARY_DIR}/paper_short.h5)
 add_test(NAME paper_scene_short_run
-         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --out ${DEM_PAPER_SHORT})
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --force --out ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run PROPERTIES FIXTURES_SETUP paper_short)
 add_test(NAME paper_scene_short_run_h5py
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
@@ -117,7 +117,7 @@ endif()
 foreach(case binary_collision jkr_head_on wall_bounce)
   set(out ${CMAKE_CURRENT_BINARY_DIR}/${case}.h5)
   add_test(NAME scene_${case}_run
-           COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/${case}.toml --quiet --out ${out})
+           COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/${case}.toml --quiet --force --out ${out})
   set_tests_properties(scene_${case}_run PROPERTIES FIXTURES_SETUP scene_${case})
   add_test(NAME scene_${case}_check
            COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_validation_runs.py ${case} ${out})
@@ -126,9 +126,24 @@ endforeach()
 # The bed without cohesion runs (and, in-process, builds no JKR term: test_dynamics).
 add_test(NAME scene_paper_no_cohesion_run
          COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper_no_cohesion.toml --set run.periods=0.01 --quiet
-                 --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
+                 --force --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
 
 # Integrators against the ARKODE reference (the problem set lives in tools/, shared with
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: the command line (dem run / bench / study), batch log, --version, install ---
+# test_cli reads run files back (the batch log against /series) and knows the version.
+target_link_libraries(test_cli PRIVATE HDF5::HDF5)
+target_compile_definitions(test_cli PRIVATE DEM_PROJECT_VERSION="${PROJECT_VERSION}")
+# The installed dem: `cmake --install` into a prefix under the build tree, then the cases that
+# run dem from an empty folder again with that binary (it must find share/dem by itself).
+set(DEM_INSTALL_PREFIX ${CMAKE_CURRENT_BINARY_DIR}/install_prefix)
+add_test(NAME cli_install COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_INSTALL_PREFIX})
+add_test(NAME cli_install_run COMMAND ${CMAKE_COMMAND} --install ${PROJECT_BINARY_DIR} --prefix ${DEM_INSTALL_PREFIX})
+set_tests_properties(cli_install PROPERTIES FIXTURES_SETUP dem_install_clean)
+set_tests_properties(cli_install_run PROPERTIES FIXTURES_SETUP dem_installed FIXTURES_REQUIRED dem_install_clean)
+add_test(NAME cli_installed COMMAND test_cli "--test-case=*work from an empty folder*,*--version*")
+set_tests_properties(cli_installed PROPERTIES FIXTURES_REQUIRED dem_installed
+                     ENVIRONMENT "DEM_EXE=${DEM_INSTALL_PREFIX}/bin/dem;DEM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

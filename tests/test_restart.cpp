@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <csignal>
@@ -322,7 +323,9 @@ std::vector<std::string> small_paper(const std::string& kind, std::vector<std::s
   return a;
 }
 
+// --force: some cases run onto the same file again (the signal case, until its signal lands).
 std::vector<std::string> with_out(std::vector<std::string> args, const fs::path& out) {
+  args.push_back("--force");
   args.push_back("--out");
   args.push_back(out.string());
   return args;
@@ -647,17 +650,24 @@ TEST_CASE("dem run on a full 1 MB tmpfs: exit status 1, a message, an incomplete
                                       << " snapshots; resumed on 64 MB: identical");
 }
 
-TEST_CASE("dem run with an unwritable output path: exit status 1, a message naming it, no file") {
+// Bad input since issue 9: found before anything is computed (exit 2), the reason given.
+TEST_CASE("dem run with an unusable output path: exit status 2, a message naming it and why, no file") {
   const fs::path not_a_dir = scratch_file("plain_file");
   { std::FILE* f = std::fopen(not_a_dir.c_str(), "w"); std::fclose(f); }
-  for (const fs::path& out : {fs::path("/nonexistent_dem_dir/x.h5"), not_a_dir / "x.h5", scratch_dir()}) {
-    CAPTURE(out);
-    const Finished f = run_dem(with_out(small_paper("fixed", {"run.periods=0.01"}), out));
+  const struct {
+    fs::path out;
+    std::string why;
+  } cases[] = {{"/nonexistent_dem_dir/x.h5", "folder /nonexistent_dem_dir does not exist"},
+               {not_a_dir / "x.h5", not_a_dir.string() + " is not a folder"},
+               {scratch_dir(), "it is a folder"}};
+  for (const auto& c : cases) {
+    CAPTURE(c.out);
+    const Finished f = run_dem(with_out(small_paper("fixed", {"run.periods=0.01"}), c.out));
     CAPTURE(f.output);
-    CHECK(f.status() == 1);
-    CHECK(f.output.find("cannot write the output") != std::string::npos);
-    CHECK(f.output.find(out.string()) != std::string::npos);
-    if (out != scratch_dir()) CHECK_FALSE(fs::exists(out));
+    CHECK(f.status() == 2);
+    CHECK(f.output.find("--out " + c.out.string() + ": " + c.why) != std::string::npos);
+    CHECK(f.output.find("particles ") == std::string::npos);  // no run report: nothing was computed
+    if (c.out != scratch_dir()) CHECK_FALSE(fs::exists(c.out));
   }
 }
 
@@ -680,6 +690,85 @@ TEST_CASE("dem run --resume refuses what it cannot continue exactly") {
   status_and(run_dem({"run", "--resume", done.string(), "--out", text.string()}), 2, "no --out");
   status_and(run_dem({"run"}), 2, "--resume");
   // Extending a complete run is allowed and continues it (exactness: the first test case).
-  status_and(run_dem(resume(done, {"run.periods=0.02"})), 0, "resumed at t = ");
+  status_and(run_dem(resume(done, {"run.periods=0.02"})), 0, "resumed from the checkpoint at t = ");
   CHECK(read_content(done).complete == 1);
+}
+
+// Issue 9, points 4, 5 and 2: checkpoints by wall-clock time, the resume's report, and an
+// incomplete file refused as an output.
+std::vector<std::string> wall_clock_run() {
+#ifdef DEM_TEST_SHORT
+  // Under the sanitizers (10-20 times slower) the 8 x 8 x 8 bed takes the several seconds.
+  return small_paper("fixed", {"run.periods=0.2"});
+#else
+  return {"run", source("data/scenes/paper.toml"), "--quiet", "--set", "run.periods=0.4"};
+#endif
+}
+TEST_CASE("dem run --checkpoint-every 1: a kill -9 after ~4 s loses about a second; the resume says where it resumed") {
+  // A sample every 1e-5 s; the simulated-time checkpoints after the end (1 s), so every
+  // checkpoint after t = 0 is a wall-clock one.
+  std::vector<std::string> args = wall_clock_run();
+  args.insert(args.end(), {"--set", "output.series_interval=1e-5", "--set", "output.checkpoint_interval=1"});
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = args;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  const fs::path ref = scratch_file("wall_clock_reference.h5");
+  const auto t0 = std::chrono::steady_clock::now();
+  const Finished full = run_dem(with({"--checkpoint-every", "0", "--out", ref.string()}));
+  const double wall = seconds_since(t0);
+  CAPTURE(full.output);
+  REQUIRE(full.status() == 0);
+  // The kill after 4 s, or earlier on a machine fast enough to finish before.
+  const double kill_after = std::min(4.0, 0.6 * wall);
+  REQUIRE_MESSAGE(kill_after > 2.0, "the run is too short for the test: " << wall << " s");
+  const FileContent reference = read_content(ref);
+
+  const fs::path out = scratch_file("wall_clock.h5");
+  const Launched l = launch(with({"--checkpoint-every", "1", "--out", out.string()}));
+  std::this_thread::sleep_for(std::chrono::duration<double>(kill_after));
+  ::kill(l.pid, SIGKILL);
+  const Finished killed = collect(l);
+  CAPTURE(killed.output);
+  REQUIRE(killed.killed_by(SIGKILL));
+  const FileContent c = read_content(out);
+  check_incomplete_file(c);
+  REQUIRE(c.has_checkpoint);
+  CHECK(c.checkpoint_time > 0.0);
+  // Work lost: the simulated time after the checkpoint, in wall seconds at the reference
+  // run's pace. At most the 1 s schedule plus one sample (0.04 s here); allowed 2.5 s, for
+  // the load of a shared 2-core machine (the pace varies between the two runs).
+  const double end_time = reference.last_sample_time;
+  const double lost_s = (c.last_sample_time - c.checkpoint_time) / end_time * wall;
+  CHECK(lost_s < 2.5);
+
+  // The file is not replaced by a new run without --force.
+  const Finished refused = run_dem(with({"--out", out.string()}));
+  CAPTURE(refused.output);
+  CHECK(refused.status() == 2);
+  CHECK(refused.output.find(out.string() + ": it exists and holds an incomplete run") != std::string::npos);
+  CHECK(refused.output.find("--force") != std::string::npos);
+  CHECK(refused.output.find("dem run --resume " + out.string()) != std::string::npos);
+  CHECK(read_content(out).data == c.data);
+
+  // The resume names the checkpoint and the samples it recomputes.
+  const Finished resumed = run_dem(resume(out));
+  CAPTURE(resumed.output);
+  REQUIRE(resumed.status() == 0);
+  const std::string tag = "resumed from the checkpoint at t = ";
+  const std::size_t at = resumed.output.find(tag);
+  REQUIRE(at != std::string::npos);
+  double t = 0.0;
+  unsigned long long sample = 0, held = 0, recomputed = 0;
+  REQUIRE(std::sscanf(resumed.output.c_str() + at + tag.size(),
+                      "%lf s (sample %llu; the file held %llu samples, %llu after the checkpoint are recomputed)", &t,
+                      &sample, &held, &recomputed) == 4);
+  CHECK(t == doctest::Approx(c.checkpoint_time).epsilon(1e-8));  // printed to 9 digits
+  CHECK(held == c.series_lengths.front());
+  CHECK(sample >= 1);
+  CHECK(recomputed == held - sample);
+  check_identical(reference, read_content(out));
+  MESSAGE("reference " << wall << " s; killed after " << kill_after << " s with a checkpoint at t = " << c.checkpoint_time << " s ("
+                       << sample << " of " << held << " samples), " << lost_s << " s of work lost; resumed run identical");
 }
