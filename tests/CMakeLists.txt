@@ -146,4 +146,4 @@ set_tests_properties(cli_install PROPERTIES FIXTURES_SETUP dem_install_clean)
 set_tests_properties(cli_install_run PROPERTIES FIXTURES_SETUP dem_installed FIXTURES_REQUIRED dem_install_clean)
 add_test(NAME cli_installed COMMAND test_cli "--test-case=*work from an empty folder*,*--version*")
 set_tests_properties(cli_installed PROPERTIES FIXTURES_REQUIRED dem_installed
-                     ENVIRONMENT "DEM_EXE=${DEM_INSTALL_PREFIX}/bin/dem;DEM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                     ENVIRONMENT "DEM_EXE=${DEM_INSTALL_PREFIX}/bin/dem;DEM_SOURCE_DIR=${PROJECT_SOURCE_DIR};DEM_EXPECT_DATA=${DEM_INSTALL_PREFIX}/share/dem")

@@ -473,6 +473,9 @@ TEST_CASE("issue 9: dem bench and dem study work from an empty folder and refuse
   CHECK(bench.status == 0);
   CHECK(bench.output.find("paper scene (JKR agglomerate)") != std::string::npos);
   CHECK(folder_is_empty(dir));
+  // The installed dem uses its own data, not the source tree it was built from.
+  if (const char* data = std::getenv("DEM_EXPECT_DATA"))
+    CHECK(bench.output.find(std::string("dem bench: ") + data + "/scenes/paper.toml") != std::string::npos);
 
   // The reduced study of tests/CMakeLists.txt, smaller: one protocol, two phi, 0.005 periods.
   const std::string tiny =

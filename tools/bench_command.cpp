@@ -120,10 +120,10 @@ int bench_command(const BenchRequest& request) {
     std::fprintf(stderr, "dem: %s\n", e.what());
     return 2;
   }
-  std::printf("dem bench: fixed step dt = %.4g s; every case starts from the initial lattice, runs 100 untimed "
+  std::printf("dem bench: %s, fixed step dt = %.4g s; every case starts from the initial lattice, runs 100 untimed "
               "steps, then %d timed windows of %llu steps, the cases' windows interleaved so that they share the "
               "machine's load\n",
-              request.dt_s, request.windows, static_cast<unsigned long long>(request.steps_per_window));
+              request.scene_path.c_str(), request.dt_s, request.windows, static_cast<unsigned long long>(request.steps_per_window));
   try {
     std::vector<std::unique_ptr<Case>> cases;
     cases.push_back(std::make_unique<Case>("paper scene (JKR agglomerate)", paper, request.dt_s));

@@ -8,5 +8,6 @@ source tools/setup.sh
 dem_install_dependencies
 dem_build build Release
 periods=${DEM_DEMO_PERIODS:-0.05}
-./build/tools/dem run data/scenes/paper.toml --set run.periods="$periods" --out paper_demo.h5 "$@"
+# --force: each demo starts the run again over the previous demo's file.
+./build/tools/dem run data/scenes/paper.toml --set run.periods="$periods" --force --out paper_demo.h5 "$@"
 "${DEM_PYTHON}" tools/summarize_run.py paper_demo.h5
