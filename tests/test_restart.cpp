@@ -736,11 +736,11 @@ TEST_CASE("dem run --checkpoint-every 1: a kill -9 after ~4 s loses about a seco
   check_incomplete_file(c);
   REQUIRE(c.has_checkpoint);
   CHECK(c.checkpoint_time > 0.0);
-  // Work lost: the simulated time after the checkpoint, in wall seconds at the reference
-  // run's pace. At most the 1 s schedule plus one sample (0.04 s here); allowed 2.5 s, for
-  // the load of a shared 2-core machine (the pace varies between the two runs).
-  const double end_time = reference.last_sample_time;
-  const double lost_s = (c.last_sample_time - c.checkpoint_time) / end_time * wall;
+  // Work lost: the simulated time after the checkpoint, in wall seconds at the killed run's
+  // own pace (its last sample after kill_after seconds; counting its start-up in the pace
+  // overestimates the loss a little). At most the 1 s schedule plus one sample (0.02 to
+  // 0.06 s here); allowed 2.5 s for the pace varying within the run on a shared machine.
+  const double lost_s = (c.last_sample_time - c.checkpoint_time) / c.last_sample_time * kill_after;
   CHECK(lost_s < 2.5);
 
   // The file is not replaced by a new run without --force.
