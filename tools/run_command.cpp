@@ -13,8 +13,10 @@
 #include <memory>
 #include <optional>
 #include <span>
+#include <unistd.h>
 
 #include "commands.hpp"
+#include "dem/integrators/hybrid.hpp"
 #include "dem/integrators/integrator.hpp"
 #include "dem/integrators/multirate.hpp"
 #include "dem/integrators/run_loop.hpp"
@@ -25,7 +27,6 @@
 #include "dem/scene/initial_state.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
-#include "dem/integrators/hybrid.hpp"
 #include "output_file_check.hpp"
 #include "progress_line.hpp"
 #include "run_log.hpp"
@@ -460,12 +461,17 @@ int run_command(const RunRequest& request) {
               status ? " (incomplete)" : "");
   if (resuming) {
     // The samples after the checkpoint were cut from the file and are computed again.
-    const std::uint64_t at = from_checkpoint ? resume_point->samples : 0;
-    const std::uint64_t recomputed = samples_in_file > at ? samples_in_file - at : 0;
-    std::printf("  resumed from %s (sample %llu; the file held %zu samples, %llu after the checkpoint are recomputed)\n",
-                from_checkpoint ? fmt::format("the checkpoint at t = {:.9g} s", start_time).c_str()
-                                : "the start: the file had no checkpoint",
-                static_cast<unsigned long long>(at), samples_in_file, static_cast<unsigned long long>(recomputed));
+    if (from_checkpoint) {
+      const std::uint64_t at = resume_point->samples;
+      const std::uint64_t recomputed = samples_in_file > at ? samples_in_file - at : 0;
+      std::printf("  resumed from the checkpoint at t = %.9g s (sample %llu; the file held %zu samples, %llu after the "
+                  "checkpoint are recomputed)\n",
+                  start_time, static_cast<unsigned long long>(at), samples_in_file,
+                  static_cast<unsigned long long>(recomputed));
+    } else {
+      std::printf("  resumed from the start: the file had no checkpoint (its %zu samples are recomputed)\n",
+                  samples_in_file);
+    }
   }
   std::printf("  particles %zu, agglomerate N0 = %zu, integrator %s, dt = %.4g s\n", system->particles().size(),
               system->cohesive_particles().size(), integrator->kind().c_str(), integrator->next_step_size());
