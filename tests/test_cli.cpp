@@ -493,6 +493,8 @@ TEST_CASE("issue 9: dem bench and dem study work from an empty folder and refuse
   const Result bad_bench = run_in(dir, "bench missing.toml --no-large --windows 1 --steps 20");
   CHECK(bad_bench.status == 2);
   CHECK(bad_bench.output.find("missing.toml") != std::string::npos);
+  CHECK(run_in(dir, "bench --no-large --windows 0").status == 2);  // would take a median of nothing
+  CHECK(run_in(dir, "bench --no-large --windows 1 --steps 0").status == 2);
   const Result bad_wp = run_in(dir, "study work-precision --scene missing.toml", 20);
   CAPTURE(bad_wp.output);
   CHECK(bad_wp.status == 2);

@@ -37,14 +37,22 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::NonNegativeNumber)->type_name("SECONDS");
   run_cmd->add_flag("--quiet", quiet, "No progress line and no batch log on stdout");
 
+  // CLI::PositiveNumber's message names a range up to 1.8e308; this one says what is meant.
+  const CLI::Validator positive(
+      [](std::string& text) {
+        double value = 0.0;
+        return CLI::detail::lexical_cast(text, value) && value > 0.0 ? std::string() : "must be a number > 0, not " + text;
+      },
+      "> 0");
   dem::BenchRequest bench;
   bool small_only = false;
   CLI::App* bench_cmd = app.add_subcommand("bench", "Speed of the fixed-step engine on the paper's scene");
   CLI::Option* bench_scene = bench_cmd->add_option("scene", bench.scene_path, "Scene file (default: dem's paper.toml)");
   bench_cmd->add_option("--set", bench.overrides, "Override a scene key (repeatable)")->type_name("KEY=VALUE");
-  bench_cmd->add_option("--dt", bench.dt_s, "Time step (s)")->capture_default_str();
-  bench_cmd->add_option("--windows", bench.windows, "Timed windows per case")->capture_default_str();
-  bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")->capture_default_str();
+  bench_cmd->add_option("--dt", bench.dt_s, "Time step (s)")->capture_default_str()->check(positive);
+  bench_cmd->add_option("--windows", bench.windows, "Timed windows per case")->capture_default_str()->check(CLI::Range(1, 1000000));
+  bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")
+      ->capture_default_str()->check(CLI::Range(1ull, 1000000000ull));
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
 
   dem::StudyRequest study;
