@@ -45,7 +45,7 @@ RunMetadata metadata_of(const Scene& scene, const System& system, const Integrat
   m.n_particles = system.particles().size();
   m.n0 = system.cohesive_particles().size();
   m.d_m = system.reference_diameter();
-  m.phi = energy_ratio(scene);
+  m.phi = scene.vibration && scene.vibration->phi ? *scene.vibration->phi : energy_ratio(scene);  // phi as given
   m.amplitude_m = scene.vibration ? scene.vibration->amplitude_m : 0.0;
   m.frequency_hz = scene.vibration ? scene.vibration->frequency_hz : 0.0;
   m.integrator = integrator.kind();

@@ -11,7 +11,7 @@ namespace dem {
 std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system) {
   const double dt = scene.dt_s.value_or(system.default_time_step());
   if (!(dt < system.stability_limit())) {
-    throw SceneError(scene.source_path, "integrator.dt",
+    throw SceneError(scene.file_of("integrator.dt"), "integrator.dt",
                      fmt::format("{:.4g} s is above the velocity-Verlet stability limit {:.4g} s (2/omega of the "
                                  "stiffest linear contact, t_c = {:.4g} s); use at most t_c/10",
                                  dt, system.stability_limit(), system.shortest_contact_time()));

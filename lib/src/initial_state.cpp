@@ -15,7 +15,7 @@ namespace dem {
 
 void import_initial_state(Scene& scene, const std::string& run_file) {
   auto fail = [&](const std::string& reason) {
-    throw SceneError(scene.source_path, "particles.from_run", fmt::format("{}: {}", run_file, reason));
+    throw SceneError(scene.file_of("particles.from_run"), "particles.from_run", fmt::format("{}: {}", run_file, reason));
   };
   // Read first in a child: a damaged file can crash HDF5 rather than make it report.
   if (const auto problem = read_problem_in_child(run_file, false))

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <numbers>
 #include <utility>
 
@@ -11,6 +12,16 @@ namespace dem {
 
 double Material::mass_kg() const {
   return density_kg_per_m3 * std::numbers::pi * diameter_m * diameter_m * diameter_m / 6.0;
+}
+
+std::string Scene::file_of(std::string_view key) const {
+  for (std::string_view prefix = key; !prefix.empty();) {
+    if (std::find(overridden_keys.begin(), overridden_keys.end(), prefix) != overridden_keys.end())
+      return source_path + " (--set)";
+    const auto dot = prefix.rfind('.');
+    prefix = dot == std::string_view::npos ? std::string_view{} : prefix.substr(0, dot);
+  }
+  return source_path;
 }
 
 const Material* Scene::cohesive_material() const {

@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
@@ -695,6 +696,17 @@ const Schema& scene_schema() {
   return schema;
 }
 
+// "unknown key" with the near match if there is one ("did you mean"), else the keys the
+// table has, so that the message always shows what can be written there.
+std::string unknown_key_reason(std::string_view word, const Schema& table, const std::string& table_path) {
+  if (auto guess = closest(word, table.names()))
+    return fmt::format("unknown key; did you mean `{}`?", join_key(table_path, *guess));
+  std::string names;
+  for (const std::string& name : table.names()) names += (names.empty() ? "" : ", ") + format_key(name);
+  const std::string where = table_path.empty() ? std::string("the top level") : "[" + table_path + "]";
+  return fmt::format("unknown key; {} has: {}", where, names);
+}
+
 // ----------------------------------------------------------------------------------------
 // Error reporting: which file (the scene file, or "<file> (--set)"), which line.
 class Reporter {
@@ -704,24 +716,41 @@ class Reporter {
   const std::string& display() const { return display_; }
   std::string set_file() const { return display_ + " (" + kSetSource + ")"; }
   void mark_set(const std::string& key) { set_keys_.insert(key); }
+  const std::set<std::string>& set_keys() const { return set_keys_; }
+
+  // Whether `key` came from --set: set itself, or inside a table that --set created.
+  bool is_set(std::string_view key) const {
+    std::string_view prefix = key;
+    while (!prefix.empty()) {
+      if (set_keys_.count(std::string(prefix)) != 0) return true;
+      const auto dot = prefix.rfind('.');
+      prefix = dot == std::string_view::npos ? std::string_view{} : prefix.substr(0, dot);
+    }
+    return false;
+  }
 
   // `at` is the value the error is about (or the table a missing key belongs in).
   [[noreturn]] void fail(const std::string& key, const Value* at, const std::string& reason) const {
     std::string file = display_;
     unsigned line = 0;
-    if (at != nullptr) {
-      const toml::source_location loc = at->location();
-      if (loc.file_name() == kSetSource) {
-        file = set_file();
-      } else if (set_keys_.count(key) != 0) {
-        file = set_file();
-      } else if (loc.file_name() == display_) {
-        line = static_cast<unsigned>(loc.line());
-      }
-    } else if (set_keys_.count(key) != 0) {
+    if (is_set(key) || (at != nullptr && at->location().file_name() == kSetSource)) {
       file = set_file();
+    } else if (at != nullptr && at->location().file_name() == display_) {
+      line = static_cast<unsigned>(at->location().line());
     }
     throw SceneError(file, key, reason, line);
+  }
+
+  // A check that compares `key` (at `at`) with `others`: when `key` is not from --set but one
+  // of `others` is, that one is blamed, so that a message caused by an override names the key
+  // the user set. The reason names the keys compared.
+  [[noreturn]] void fail_derived(const std::string& key, const Value* at, const std::vector<std::string>& others,
+                                 const std::string& reason) const {
+    if (!is_set(key)) {
+      for (const std::string& other : others)
+        if (is_set(other)) fail(other, nullptr, reason);
+    }
+    fail(key, at, reason);
   }
 
  private:
@@ -737,10 +766,6 @@ std::string trim(std::string_view s) {
   if (first == std::string_view::npos) return {};
   const auto last = s.find_last_not_of(" \t");
   return std::string(s.substr(first, last - first + 1));
-}
-
-bool is_bare_word(std::string_view s) {
-  return is_bare_key(s) && ((s[0] >= 'A' && s[0] <= 'Z') || (s[0] >= 'a' && s[0] <= 'z'));
 }
 
 // Checks `parts` against the schema; refuses unknown keys and the entries of [[particles.list]].
@@ -762,13 +787,7 @@ void check_override_key(const std::vector<std::string>& parts, const std::string
                        fmt::format("entries of [[{}]] cannot be set with --set; edit the scene file", path));
     }
     const Schema* child = node->child(part);
-    if (child == nullptr) {
-      std::string reason = "unknown key";
-      if (auto guess = closest(part, node->names())) {
-        reason += fmt::format("; did you mean `{}`?", join_key(path, *guess));
-      }
-      throw SceneError(rep.set_file(), key, reason);
-    }
+    if (child == nullptr) throw SceneError(rep.set_file(), key, unknown_key_reason(part, *node, path));
     path = join_key(path, part);
     node = child;
     if (node->kind == Schema::Kind::named_tables) expect_name = true;
@@ -826,10 +845,13 @@ void apply_override(Value& root, const std::string& text, Reporter& rep) {
     }
     value = doc.as_table().at("v");
   } catch (const toml::exception&) {
-    if (!is_bare_word(value_text)) {
-      throw SceneError(
-          rep.set_file(), key,
-          fmt::format("cannot read `{}` as a TOML value (quote a string: {}=\"text\")", value_text, key));
+    // Not TOML: a string (a path, `100 Hz`), unless it begins as a TOML string, array or
+    // inline table does, where the user meant TOML and a string would hide the mistake.
+    if (value_text.empty() || std::string_view("\"'[{").find(value_text.front()) != std::string_view::npos) {
+      throw SceneError(rep.set_file(), key,
+                       fmt::format("cannot read `{}` as a TOML value (it begins as a string, array or "
+                                   "inline table but is not one)",
+                                   abbreviate(value_text, 40)));
     }
     value = Value(value_text);
   }
@@ -850,6 +872,12 @@ void apply_override(Value& root, const std::string& text, Reporter& rep) {
   }
   cur->as_table()[parts.back()] = value;
   rep.mark_set(key);
+  // run.periods and run.time each set the end time: an override of one replaces the file's
+  // other (both in the file, or both from --set, stay a contradiction).
+  if (key == "run.time" || key == "run.periods") {
+    const std::string other = key == "run.time" ? "periods" : "time";
+    if (!rep.is_set("run." + other)) cur->as_table().erase(other);
+  }
 }
 
 // ----------------------------------------------------------------------------------------
@@ -861,13 +889,7 @@ void check_table_keys(const Value& v, const Schema& schema, const std::string& p
   for (const auto& [k, child] : v.as_table()) {
     const std::string key = join_key(path, k);
     const Schema* s = schema.child(k);
-    if (s == nullptr) {
-      std::string reason = "unknown key";
-      if (auto guess = closest(k, schema.names())) {
-        reason += fmt::format("; did you mean `{}`?", join_key(path, *guess));
-      }
-      rep.fail(key, &child, reason);
-    }
+    if (s == nullptr) rep.fail(key, &child, unknown_key_reason(k, schema, path));
     check_structure(child, *s, key, rep);
   }
 }
@@ -928,6 +950,12 @@ struct Node {
     rep->fail(key(k), at != nullptr ? at : self_location(), reason);
   }
   [[noreturn]] void fail_self(const std::string& reason) const { rep->fail(path, self_location(), reason); }
+  // An error from comparing key k with `others` (full dotted keys): Reporter::fail_derived.
+  [[noreturn]] void fail_derived(std::string_view k, const std::vector<std::string>& others,
+                                 const std::string& reason) const {
+    const Value* at = find(k);
+    rep->fail_derived(key(k), at != nullptr ? at : self_location(), others, reason);
+  }
 
   void put_default(std::string_view k, Value value) const {
     if (!has(k)) v->as_table()[std::string(k)] = std::move(value);
@@ -1005,6 +1033,35 @@ std::string number_phrase(std::string_view unit) {
   return unit.empty() ? std::string("a number") : fmt::format("a number ({})", unit);
 }
 
+// For a string where a number is expected: the fix, written as the user would write it
+// (`write --set vibration.frequency=100` for "100 Hz"): the string without the key's unit,
+// if what is left is a TOML number, so that the suggestion itself loads.
+std::string number_hint(const Node& n, std::string_view k, const Value& x, std::string_view unit) {
+  if (!x.is_string()) return {};
+  std::string text = trim(x.as_string().str);
+  const auto ends_with_unit = [&] {
+    if (unit.empty() || text.size() < unit.size()) return false;
+    return std::equal(unit.begin(), unit.end(), text.end() - static_cast<std::ptrdiff_t>(unit.size()),
+                      [](char a, char b) { return std::tolower(static_cast<unsigned char>(a)) ==
+                                                  std::tolower(static_cast<unsigned char>(b)); });
+  };
+  if (ends_with_unit()) text = trim(std::string_view(text).substr(0, text.size() - unit.size()));
+  bool is_number = false;
+  try {
+    std::istringstream in("v = " + text + "\n");
+    const Value doc = parse_toml(in, "hint");
+    const Value& v = doc.as_table().at("v");
+    is_number = doc.as_table().size() == 1 && (v.is_integer() || (v.is_floating() && std::isfinite(v.as_floating())));
+  } catch (const std::exception&) {
+  }
+  const std::string in_unit = unit.empty() ? std::string() : fmt::format(" in {}", unit);
+  if (!is_number) return fmt::format("; give a number{} without a unit", in_unit);
+  const std::string key = n.key(k);
+  if (n.rep->is_set(key) || x.location().file_name() == kSetSource)
+    return fmt::format("; write --set {}={}", key, text);
+  return fmt::format("; write {} = {} (a number{}, no quotes)", format_key(std::string(k)), text, in_unit);
+}
+
 double number_value(const Node& n, std::string_view k, const Value& x, std::string_view unit) {
   double d = 0.0;
   if (x.is_floating()) {
@@ -1012,7 +1069,7 @@ double number_value(const Node& n, std::string_view k, const Value& x, std::stri
   } else if (x.is_integer()) {
     d = static_cast<double>(x.as_integer());
   } else {
-    n.fail(k, fmt::format("expected {}, got {}", number_phrase(unit), describe(x)));
+    n.fail(k, fmt::format("expected {}, got {}{}", number_phrase(unit), describe(x), number_hint(n, k, x, unit)));
   }
   if (auto problem = number_problem(x)) n.fail(k, *problem);
   if (!std::isfinite(d)) n.fail(k, fmt::format("expected a finite number, got {}", num(d)));
@@ -1175,7 +1232,7 @@ Material read_material(const Node& m, const std::string& name) {
   mat.diameter_m = positive(m, "diameter", req_number(m, "diameter", "m"), "length in m");
   mat.density_kg_per_m3 = positive(m, "density", req_number(m, "density", "kg/m^3"), "density in kg/m^3");
   if (!std::isnormal(mat.mass_kg())) {
-    m.fail("diameter",
+    m.fail_derived("diameter", {m.key("density")},
            fmt::format("the particle mass, density * pi d^3 / 6 = {} kg, is not a usable number (it "
                        "over- or underflows a double)",
                        num(mat.mass_kg())));
@@ -1198,11 +1255,23 @@ Material read_material(const Node& m, const std::string& name) {
     if (!gamma) m.fail("surface_energy", "missing: required when cohesive = true (J/m^2, > 0)");
     mat.surface_energy_j_per_m2 = positive(m, "surface_energy", *gamma, "surface energy in J/m^2");
   } else if (gamma) {
-    m.fail("surface_energy",
+    m.fail_derived("surface_energy", {m.key("cohesive")},
            "given on a material that is not cohesive, where it would be unused; "
            "set cohesive = true or remove it");
   }
   return mat;
+}
+
+// The dotted keys `fields` of material `name`: what a derived check compares with.
+std::vector<std::string> material_keys(const std::string& name, std::initializer_list<const char*> fields) {
+  std::vector<std::string> keys;
+  for (const char* f : fields) keys.push_back(join_key(join_key("materials", name), f));
+  return keys;
+}
+
+std::vector<std::string> joined(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
 }
 
 Loaded build_scene(Value& root, Reporter& rep) {
@@ -1250,6 +1319,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
     s.materials.push_back(read_material(Node{&rep, &value, materials.key(name)}, name));
   }
   const Material* cohesive = s.cohesive_material();
+  std::vector<std::string> cohesive_flags;  // materials.NAME.cohesive of every material
+  for (const Material& m : s.materials) cohesive_flags.push_back(material_keys(m.name, {"cohesive"}).front());
 
   // [contact]
   const Node contact = top.required_table("contact");
@@ -1260,7 +1331,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
 
   if (auto jkr = contact.table("jkr")) {
     if (cohesive == nullptr) {
-      jkr->fail_self(
+      rep.fail_derived(jkr->path, jkr->v, cohesive_flags,
           "[contact.jkr] is given but no material is cohesive; remove it or set cohesive = true on a "
           "material");
     }
@@ -1273,8 +1344,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (j.damping == JkrDamping::tsuji) {
       j.restitution = restitution(*jkr, "restitution", number_or(*jkr, "restitution", "", 0.9));
     } else if (jkr->has("restitution")) {
-      jkr->fail(
-          "restitution",
+      jkr->fail_derived(
+          "restitution", {jkr->key("damping")},
           "given with damping = \"none\", where it would be unused; remove it or use damping = \"tsuji\"");
     }
     const std::string mixing = choice(*jkr, "modulus_mixing", {"standard", "paper_text"}, "standard");
@@ -1283,8 +1354,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
       for (const Material& m : s.materials) {
         if (m.cohesive && (m.youngs_modulus_pa != cohesive->youngs_modulus_pa ||
                            m.poisson_ratio != cohesive->poisson_ratio)) {
-          jkr->fail(
+          jkr->fail_derived(
               "modulus_mixing",
+              joined(material_keys(cohesive->name, {"youngs_modulus", "poisson_ratio"}),
+                     material_keys(m.name, {"youngs_modulus", "poisson_ratio"})),
               fmt::format("\"paper_text\" needs all cohesive materials to have equal youngs_modulus and "
                           "poisson_ratio, but {} and {} differ; use \"standard\"",
                           quoted_string(cohesive->name), quoted_string(m.name)));
@@ -1293,7 +1366,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     }
     s.jkr = j;
   } else if (cohesive != nullptr) {
-    rep.fail(contact.key("jkr"), contact.v,
+    rep.fail_derived(contact.key("jkr"), contact.v, material_keys(cohesive->name, {"cohesive"}),
              fmt::format("missing: material {} is cohesive, so the scene needs [contact.jkr]",
                          quoted_string(cohesive->name)));
   }
@@ -1321,7 +1394,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     const auto phi = opt_number(*vib, "phi", "");
     const auto amplitude = opt_number(*vib, "amplitude", "m");
     if (phi && amplitude) {
-      vib->fail("amplitude",
+      vib->fail_derived("amplitude", {vib->key("phi")},
                 "vibration.phi and vibration.amplitude are both given; give exactly one of them");
     }
     if (!phi && !amplitude)
@@ -1329,7 +1402,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (phi) {
       non_negative(*vib, "phi", *phi, "energy ratio");
       if (cohesive == nullptr) {
-        vib->fail("phi",
+        vib->fail_derived("phi", cohesive_flags,
                   "phi is defined by the cohesive material's d, gamma and m, but no material is cohesive; "
                   "give vibration.amplitude instead");
       }
@@ -1338,7 +1411,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
       v.phi = *phi;
       v.amplitude_m = std::sqrt(*phi * scale) / (2.0 * std::numbers::pi * v.frequency_hz);
       if (!std::isfinite(v.amplitude_m)) {
-        vib->fail("phi",
+        vib->fail_derived("phi",
+                  joined({vib->key("frequency")},
+                         material_keys(cohesive->name, {"diameter", "density", "surface_energy"})),
                   fmt::format("gives an amplitude A = sqrt(phi pi d^2 gamma / m) / (2 pi f) = {} m, not a "
                               "usable number",
                               num(v.amplitude_m)));
@@ -1354,7 +1429,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (choice(*vib, "start", {"moving", "rest"}, "moving") == "rest") {
       for (const char* k : {"phase", "offset"})
         if (vib->has(k))
-          vib->fail(k, fmt::format("vibration.start = \"rest\" sets the phase (-pi/2) and the offset (the amplitude); "
+          vib->fail_derived(k, {vib->key("start")}, fmt::format("vibration.start = \"rest\" sets the phase (-pi/2) and the offset (the amplitude); "
                                    "give no vibration.{} with it",
                                    k));
       v.phase_rad = -0.5 * std::numbers::pi;
@@ -1365,40 +1440,56 @@ Loaded build_scene(Value& root, Reporter& rep) {
     }
     s.vibration = v;
   }
+  // The keys that place the bottom wall: compared with the top wall and the particles.
+  std::vector<std::string> wall_keys;
+  if (s.vibration) {
+    for (const char* k : {"frequency", "phi", "amplitude", "phase", "offset", "start"})
+      wall_keys.push_back(join_key("vibration", k));
+    if (s.vibration->phi) wall_keys = joined(wall_keys, material_keys(cohesive->name, {"diameter", "density", "surface_energy"}));
+  }
   const double wall_z0 =
       s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m * std::sin(s.vibration->phase_rad) : 0.0;
   if (s.top_wall && s.bottom_wall) {
     const double highest = s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m : 0.0;
     auto walls = top.table("walls");
     const Node topw = *walls->table("top");
-    require(s.top_wall->z_m > highest, topw, "z",
-            fmt::format("a height above the highest bottom wall position {} m", num(highest)),
-            s.top_wall->z_m);
+    if (!(s.top_wall->z_m > highest)) {
+      topw.fail_derived("z", wall_keys,
+                        fmt::format("expected a height above the highest bottom wall position {} m (vibration.offset + "
+                                    "amplitude), got walls.top.z = {}",
+                                    num(highest), num(s.top_wall->z_m)));
+    }
   }
 
   // [particles]
   const Node particles = top.required_table("particles");
-  // Checks one particle against the box and the walls; `k` names what placed it and
-  // who() describes the particle (called only for a message).
-  auto check_particle = [&](const ParticleSpec& p, const Node& n, std::string_view k, const auto& who) {
-    const double radius = s.materials[p.material].radius_m();
+  // Checks one particle against the box and the walls; `k` names what placed it (and
+  // `placing`, the other keys that did, e.g. the lattice's counts and spacing) and who()
+  // describes the particle (called only for a message).
+  auto check_particle = [&](const ParticleSpec& p, const Node& n, std::string_view k,
+                            const std::vector<std::string>& placing, const auto& who) {
+    const Material& material = s.materials[p.material];
+    const double radius = material.radius_m();
     const Vec3& x = p.position_m;
     if (!(x.x >= 0.0 && x.x < s.x_length_m)) {
-      n.fail(k, fmt::format("{} at x = {} m is outside the box: need 0 <= x < domain.x_length = {} m", who(),
-                            num(x.x), num(s.x_length_m)));
+      n.fail_derived(k, joined(placing, {"domain.x_length"}),
+                     fmt::format("{} at x = {} m is outside the box: need 0 <= x < domain.x_length = {} m", who(),
+                                 num(x.x), num(s.x_length_m)));
     }
     if (!(x.y >= 0.0 && x.y < s.y_length_m)) {
-      n.fail(k, fmt::format("{} at y = {} m is outside the box: need 0 <= y < domain.y_length = {} m", who(),
-                            num(x.y), num(s.y_length_m)));
+      n.fail_derived(k, joined(placing, {"domain.y_length"}),
+                     fmt::format("{} at y = {} m is outside the box: need 0 <= y < domain.y_length = {} m", who(),
+                                 num(x.y), num(s.y_length_m)));
     }
     if (s.bottom_wall && !(x.z > wall_z0)) {
-      n.fail(k, fmt::format("{} at z = {} m is not above the bottom wall at z_w(0) = {} m", who(), num(x.z),
-                            num(wall_z0)));
+      n.fail_derived(k, joined(placing, wall_keys),
+                     fmt::format("{} at z = {} m is not above the bottom wall at z_w(0) = {} m", who(), num(x.z),
+                                 num(wall_z0)));
     }
     if (s.top_wall && !(x.z + radius <= s.top_wall->z_m)) {
-      n.fail(k,
-             fmt::format("{} at z = {} m with radius {} m reaches above the top wall at walls.top.z = {} m",
-                         who(), num(x.z), num(radius), num(s.top_wall->z_m)));
+      n.fail_derived(k, joined(joined(placing, {"walls.top.z"}), material_keys(material.name, {"diameter"})),
+                     fmt::format("{} at z = {} m with radius {} m reaches above the top wall at walls.top.z = {} m",
+                                 who(), num(x.z), num(radius), num(s.top_wall->z_m)));
     }
   };
 
@@ -1446,6 +1537,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
       lattice->put_default("seed", Value(seed));
     }
     SplitMix64 random(static_cast<std::uint64_t>(seed));
+    // The keys that place the lattice's particles, besides its origin.
+    const std::vector<std::string> lattice_keys = {lattice->key("counts"), lattice->key("spacing"),
+                                                   lattice->key("jitter"), lattice->key("seed")};
     s.particles.reserve(nx * ny * nz);
     for (std::size_t k = 0; k < nz; ++k) {
       for (std::size_t j = 0; j < ny; ++j) {
@@ -1473,7 +1567,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (auto agg = particles.table("agglomerate")) {
       const std::uint32_t agg_material = material_ref(*agg, "material", s.materials);
       if (!s.materials[agg_material].cohesive) {
-        agg->fail("material",
+        agg->fail_derived("material", material_keys(s.materials[agg_material].name, {"cohesive"}),
                   fmt::format("material {} is not cohesive; the agglomerate needs a material with "
                               "cohesive = true",
                               quoted_string(s.materials[agg_material].name)));
@@ -1481,7 +1575,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
       const auto centre = req_int3(*agg, "centre_index");
       for (std::size_t a = 0; a < 3; ++a) {
         if (centre[a] < 0 || centre[a] >= counts[a]) {
-          agg->fail("centre_index",
+          agg->fail_derived("centre_index", {lattice->key("counts")},
                     fmt::format("index {} along axis {} is outside the lattice: need 0 <= index < "
                                 "particles.lattice.counts[{}] = {}",
                                 centre[a], "xyz"[a], a, counts[a]));
@@ -1512,7 +1606,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
         sel.count = selected;
         if (const Value* x = agg->find("count")) {
           if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(nx * ny * nz))
-            agg->fail("count", fmt::format("expected an integer from 2 to the lattice's {} particles, got {}", nx * ny * nz,
+            agg->fail_derived("count", {lattice->key("counts")}, fmt::format("expected an integer from 2 to the lattice's {} particles, got {}", nx * ny * nz,
                                            describe(*x)));
           sel.count = static_cast<std::size_t>(x->as_integer());
         } else {
@@ -1522,7 +1616,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
         sel.other_material = material;
         s.agglomerate_nearest = sel;
       } else if (agg->has("count")) {
-        agg->fail("count", "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
+        agg->fail_derived("count", {agg->key("select")}, "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
                            "radius decides");
       }
     }
@@ -1530,7 +1624,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
       for (std::size_t j = 0; j < ny; ++j) {
         for (std::size_t i = 0; i < nx; ++i) {
           const std::size_t index = i + nx * (j + ny * k);
-          check_particle(s.particles[index], *lattice, "origin", [&] {
+          check_particle(s.particles[index], *lattice, "origin", lattice_keys, [&] {
             return fmt::format("lattice particle {} (index ({}, {}, {}); origin + spacing * index)", index, i,
                                j, k);
           });
@@ -1552,9 +1646,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
       p.material = material_ref(entry, "material", s.materials);
       p.prescribed = opt_bool(entry, "prescribed").value_or(false);
       if (p.prescribed && s.gravity_m_per_s2)
-        entry.fail("prescribed", "a prescribed particle keeps its velocity, which gravity would change: "
+        entry.fail_derived("prescribed", {"gravity.acceleration"}, "a prescribed particle keeps its velocity, which gravity would change: "
                                  "prescribed particles need a scene without [gravity]");
-      check_particle(p, entry, "position", [&] { return fmt::format("particle {}", s.particles.size()); });
+      check_particle(p, entry, "position", {}, [&] { return fmt::format("particle {}", s.particles.size()); });
       s.particles.push_back(p);
     }
   }
@@ -1574,11 +1668,13 @@ Loaded build_scene(Value& root, Reporter& rep) {
   // Diameters of the materials in use.
   double d_min = std::numeric_limits<double>::infinity();
   double d_max = 0.0;
+  std::vector<std::string> grid_keys = {"neighbor.skin"};  // what sizes the neighbour cells
   {
     std::vector<bool> used(s.materials.size(), false);
     for (const auto& p : s.particles) used[p.material] = true;
     for (std::size_t i = 0; i < s.materials.size(); ++i) {
       if (!used[i]) continue;
+      grid_keys.push_back(material_keys(s.materials[i].name, {"diameter"}).front());
       d_min = std::min(d_min, s.materials[i].diameter_m);
       d_max = std::max(d_max, s.materials[i].diameter_m);
     }
@@ -1603,7 +1699,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
       if (auto max_dt = opt_number(integrator, "max_dt", "s")) {
         s.max_dt_s = positive(integrator, "max_dt", *max_dt, "time step in s");
         if (s.dt_s && *s.max_dt_s < *s.dt_s)
-          integrator.fail("max_dt", fmt::format("must be at least integrator.dt = {}", num(*s.dt_s)));
+          integrator.fail_derived("max_dt", {integrator.key("dt")},
+                                  fmt::format("must be at least integrator.dt = {}", num(*s.dt_s)));
       }
       s.tolerance = number_or(integrator, "tolerance", "", s.tolerance);
       require(s.tolerance > 0.0 && s.tolerance < 1.0, integrator, "tolerance",
@@ -1619,12 +1716,12 @@ Loaded build_scene(Value& root, Reporter& rep) {
     const double cell = d_max + s.skin_m;
     const double need = 3.0 * cell;
     if (s.x_length_m < need) {
-      domain.fail("x_length", fmt::format("the box is too small for the neighbour grid: need x_length >= 3 * "
+      domain.fail_derived("x_length", grid_keys, fmt::format("the box is too small for the neighbour grid: need x_length >= 3 * "
                                           "(largest diameter + neighbor.skin) = {} m, got {} m",
                                           num(need), num(s.x_length_m)));
     }
     if (s.y_length_m < need) {
-      domain.fail("y_length", fmt::format("the box is too small for the neighbour grid: need y_length >= 3 * "
+      domain.fail_derived("y_length", grid_keys, fmt::format("the box is too small for the neighbour grid: need y_length >= 3 * "
                                           "(largest diameter + neighbor.skin) = {} m, got {} m",
                                           num(need), num(s.y_length_m)));
     }
@@ -1633,8 +1730,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
     const double cells_x = std::floor(s.x_length_m / cell);
     const double cells_y = std::floor(s.y_length_m / cell);
     if (cells_x * cells_y > kMaxGridCells) {
-      domain.fail(
-          cells_x >= cells_y ? "x_length" : "y_length",
+      domain.fail_derived(
+          cells_x >= cells_y ? "x_length" : "y_length", grid_keys,
           fmt::format("the box is too large for the neighbour grid: {:.3g} x {:.3g} cells of (largest "
                       "diameter + neighbor.skin) = {} m in x and y; at most {:.0e} cells",
                       cells_x, cells_y, num(cell), kMaxGridCells));
@@ -1654,10 +1751,11 @@ Loaded build_scene(Value& root, Reporter& rep) {
       // Named at what placed the highest particle: the lattice or a list entry.
       const auto index = static_cast<std::size_t>(highest - s.particles.begin());
       const std::size_t lattice_count = s.particles.size() - static_cast<std::size_t>(list_count);
-      if (index < lattice_count) lattice->fail("origin", reason);
+      if (index < lattice_count)
+        lattice->fail_derived("origin", joined({lattice->key("counts"), lattice->key("spacing")}, grid_keys), reason);
       const std::size_t entry = index - lattice_count;
-      Node{&rep, &list->as_array()[entry], fmt::format("{}[{}]", particles.key("list"), entry)}.fail(
-          "position", reason);
+      Node{&rep, &list->as_array()[entry], fmt::format("{}[{}]", particles.key("list"), entry)}.fail_derived(
+          "position", grid_keys, reason);
     }
   }
 
@@ -1668,6 +1766,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
   if (periods && time) run.fail("time", "run.periods and run.time are both given; give exactly one of them");
   if (!periods && !time) run.fail_self("give exactly one of run.periods (vibration periods) or run.time (s)");
   const char* const run_key = periods ? "periods" : "time";  // the key that sets the end time
+  // The keys that set the end time besides run_key.
+  const std::vector<std::string> end_time_keys =
+      periods ? std::vector<std::string>{"vibration.frequency"} : std::vector<std::string>{};
   if (periods) {
     positive(run, "periods", *periods, "number of periods");
     if (!s.vibration) {
@@ -1676,7 +1777,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     }
     s.end_time_s = *periods / s.vibration->frequency_hz;
     if (!(s.end_time_s > 0.0 && std::isfinite(s.end_time_s))) {
-      run.fail("periods",
+      run.fail_derived("periods", {"vibration.frequency"},
                fmt::format("gives an end time run.periods / vibration.frequency = {} s, not a usable number",
                            num(s.end_time_s)));
     }
@@ -1689,13 +1790,13 @@ Loaded build_scene(Value& root, Reporter& rep) {
     // time, a double, could no longer advance by one (t + dt == t beyond about 1e15 steps).
     const double steps = s.end_time_s / *s.dt_s;
     if (steps < 1.0) {
-      run.fail(run_key,
+      run.fail_derived(run_key, joined({"integrator.dt"}, end_time_keys),
                fmt::format("the run (end time {} s) is shorter than one step of integrator.dt = {} s; it "
                            "would take no step",
                            num(s.end_time_s), num(*s.dt_s)));
     }
     if (steps > kMaxSteps) {
-      run.fail(run_key,
+      run.fail_derived(run_key, joined({"integrator.dt"}, end_time_keys),
                fmt::format("the run (end time {} s) would take {:.3g} steps of integrator.dt = {} s; at most "
                            "{:.0e}",
                            num(s.end_time_s), steps, num(*s.dt_s), kMaxSteps));
@@ -1719,14 +1820,16 @@ Loaded build_scene(Value& root, Reporter& rep) {
           num(s.end_time_s), rows, num(s.series_interval_s),
           interval_given ? "" : (s.vibration ? " (the default, period / 100)" : " (the default)"),
           kMaxSeriesRows);
-      if (interval_given) output.fail("series_interval", reason);
-      run.fail(run_key, reason);
+      // With the default interval of period / 100 and run.time, the frequency sets the rows.
+      if (interval_given) output.fail_derived("series_interval", joined({run.key(run_key)}, end_time_keys), reason);
+      run.fail_derived(run_key, periods || !s.vibration ? std::vector<std::string>{} : std::vector<std::string>{"vibration.frequency"},
+                       reason);
     }
     if (auto snap = opt_number(output, "snapshot_interval", "s")) {
       s.snapshot_interval_s = positive(output, "snapshot_interval", *snap, "interval in s");
       const double snapshots = s.end_time_s / *s.snapshot_interval_s;
       if (snapshots > kMaxSnapshots) {
-        output.fail("snapshot_interval",
+        output.fail_derived("snapshot_interval", joined({run.key(run_key)}, end_time_keys),
                     fmt::format("the run (end time {} s) would write {:.3g} snapshots; at most {:.0e}",
                                 num(s.end_time_s), snapshots, kMaxSnapshots));
       }
@@ -1922,6 +2025,7 @@ Scene load_scene_text(const std::string& toml_text, const std::string& display_n
 
   Loaded loaded = build_scene(root, rep);
   loaded.scene.source_path = display_name;
+  loaded.scene.overridden_keys.assign(rep.set_keys().begin(), rep.set_keys().end());
   loaded.scene.resolved_toml = resolved_text(root, loaded.comments);
   // Without particles.from_run the initial state is complete here.
   if (!loaded.scene.initial_state_path) select_nearest_agglomerate(loaded.scene);

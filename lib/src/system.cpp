@@ -103,7 +103,7 @@ System::System(const Scene& scene) : scene_(scene) {
         // Bonded pairs interact down to the rupture overlap; the list must hold them.
         config.class_range_m.push_back(contact_distance - law.rupture_overlap() + law.touch_tolerance());
         if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap()))
-          throw SceneError(scene.source_path, "neighbor.skin", "must exceed 10 JKR rupture overlaps");
+          throw SceneError(scene.file_of("neighbor.skin"), "neighbor.skin", "must exceed 10 JKR rupture overlaps");
         // Its time scale at the reference speed enters the default step only for scenes
         // without linear contacts (the JKR pairs' own stiffness is far below k_n).
         jkr_contact_time = std::min(jkr_contact_time, law.contact_time(reference_speed));
@@ -151,7 +151,7 @@ System::System(const Scene& scene) : scene_(scene) {
   try {
     neighbors_ = NeighborSearch(std::move(config));
   } catch (const std::invalid_argument& e) {
-    throw SceneError(scene.source_path, "domain.x_length", e.what());
+    throw SceneError(scene.file_of("domain.x_length"), "domain.x_length", e.what());
   }
 
   record_initial_bonds(scene);
@@ -172,7 +172,7 @@ System::System(const Scene& scene) : scene_(scene) {
 void System::record_initial_bonds(const Scene& scene) {
   if (!bonds_) {
     if (!scene.initial_bonds.empty())
-      throw SceneError(scene.source_path, "particles.from_run", "bonds given, but the scene has no cohesive particles");
+      throw SceneError(scene.file_of("particles.from_run"), "particles.from_run", "bonds given, but the scene has no cohesive particles");
     return;
   }
   std::vector<std::size_t> index_of(particles_.size());

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "dem/vec3.hpp"
@@ -76,6 +77,12 @@ struct ParticleSpec {
 struct Scene {
   std::string source_path;    // the file it was read from
   std::string resolved_toml;  // the fully resolved scene as TOML text (stored in the output)
+  // The dotted keys written by --set overrides (and the tables they created): an error
+  // about one of them names the file as "SCENE.toml (--set)", see file_of().
+  std::vector<std::string> overridden_keys;
+  // The file an error about `key` names: source_path, or "source_path (--set)" when the key
+  // (or a table it is in) came from --set.
+  std::string file_of(std::string_view key) const;
 
   // [domain]: periodic in x and y.
   double x_length_m = 0.0;
