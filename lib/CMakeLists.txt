@@ -10,6 +10,7 @@ add_library(dem_lib
   src/breakage_rate.cpp
   src/breakage_ensemble.cpp
   src/initial_state.cpp
+  src/particle_file.cpp
 )
 add_library(dem::lib ALIAS dem_lib)
 target_include_directories(dem_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -7,7 +7,9 @@
 // serialize the tree (in schema order) as the resolved scene.
 #include "dem/scene/scene_loader.hpp"
 #include "dem/scene/initial_state.hpp"
+#include "dem/scene/particle_file.hpp"
 
+#include "dem/periodic_box.hpp"
 #include "dem/random.hpp"
 
 #include <fcntl.h>
@@ -22,6 +24,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <initializer_list>
 #include <iterator>
 #include <limits>
@@ -681,10 +684,13 @@ const Schema& scene_schema() {
            {{"lattice",
              table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()},
                     {"jitter", leaf()}, {"speed", leaf()}, {"seed", leaf()}})},
-            {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"radius", leaf()},
-                                    {"select", leaf()}, {"count", leaf()}})},
+            {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"centre", leaf()},
+                                    {"radius", leaf()}, {"select", leaf()}, {"count", leaf()}})},
             {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
                                       {"prescribed", leaf()}})},
+            {"from_file", leaf()},
+            {"file_format", leaf()},
+            {"type_materials", leaf()},
             {"from_run", leaf()},
             {"from_run_velocity", leaf()}})},
       {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
@@ -1500,6 +1506,148 @@ Loaded build_scene(Value& root, Reporter& rep) {
     particles.fail(
         "list", fmt::format("{} entries; a scene may have at most {} particles", list_count, kMaxParticles));
   }
+  // particles.from_file: every particle from a CSV table or a LAMMPS data file, instead of a
+  // lattice and a list. dem/scene/particle_file.hpp reads the file; here it is checked
+  // against the scene as the list is.
+  const auto from_file = opt_string(particles, "from_file");
+  if (from_file) {
+    if (from_file->empty())
+      particles.fail("from_file", "expected the path of a particle file (CSV or LAMMPS data), got an empty string");
+    for (const char* k : {"lattice", "list"}) {
+      if (particles.has(k)) {
+        particles.fail("from_file", fmt::format("particles.from_file gives all the particles; give no {} with it",
+                                                std::string_view(k) == "lattice" ? "[particles.lattice]"
+                                                                                 : "[[particles.list]]"));
+      }
+    }
+    // Relative to the scene file's folder, so that a scene and its bed travel together. The
+    // resolved scene holds the absolute path, which a resumed run reads again.
+    std::filesystem::path path(*from_file);
+    if (path.is_relative()) path = std::filesystem::path(rep.display()).parent_path() / path;
+    path = std::filesystem::absolute(path).lexically_normal();
+    particles.v->as_table()["from_file"] = Value(path.string());
+    const auto implied = format_from_extension(*from_file);
+    if (!implied && !particles.has("file_format")) {
+      particles.fail("from_file",
+                     fmt::format("cannot tell the format of {} from its extension (.csv: CSV; .data, .lmp, .dat: "
+                                 "LAMMPS data): give particles.file_format",
+                                 shown_string(*from_file)));
+    }
+    ParticleFileRequest request;
+    request.path = path.string();
+    request.max_particles = static_cast<std::size_t>(kMaxParticles);
+    const bool csv = choice(particles, "file_format", {"csv", "lammps-data"},
+                            implied == ParticleFileFormat::csv ? "csv" : "lammps-data") == "csv";
+    request.format = csv ? ParticleFileFormat::csv : ParticleFileFormat::lammps_data;
+    if (const Value* t = particles.find("type_materials")) {
+      if (csv)
+        particles.fail_derived("type_materials", {particles.key("file_format")},
+                               "maps LAMMPS atom types to materials; it goes with file_format = \"lammps-data\"");
+      if (!t->is_array() || t->as_array().empty())
+        particles.fail("type_materials", fmt::format("expected an array of material names (type 1 first), got {}",
+                                                     describe(*t)));
+      for (const Value& name : t->as_array()) {
+        const auto m = std::find_if(s.materials.begin(), s.materials.end(), [&](const Material& x) {
+          return name.is_string() && x.name == name.as_string().str;
+        });
+        if (m == s.materials.end()) {
+          particles.fail("type_materials", fmt::format("expected material names, got {} (materials: {})",
+                                                       describe(name), [&] {
+                                                         std::vector<std::string> names;
+                                                         for (const Material& x : s.materials) names.push_back(x.name);
+                                                         return choices_text(names);
+                                                       }()));
+        }
+        request.type_materials.push_back(static_cast<std::uint32_t>(m - s.materials.begin()));
+      }
+    } else {
+      for (std::uint32_t m = 0; m < s.materials.size(); ++m) request.type_materials.push_back(m);  // scene order
+    }
+    ImportedParticles imported;
+    try {
+      imported = read_particle_file(request, s.materials);
+    } catch (const ParticleFileError& e) {
+      particles.fail("from_file", e.what());
+    }
+    // A LAMMPS box must be the scene's periodic box, [0, x_length) x [0, y_length).
+    const auto check_extent = [&](const std::optional<ImportedParticles::Extent>& e, char axis, double length) {
+      if (!e) return;
+      if (!(std::abs(e->lo) <= 1e-9 * length && std::abs(e->hi - e->lo - length) <= 1e-9 * length)) {
+        particles.fail_derived(
+            "from_file", {fmt::format("domain.{}_length", axis)},
+            fmt::format("{}:{}: the data file's box {}lo {}hi = {} {} m is not the scene's periodic box 0 "
+                        "domain.{}_length = {} m (within a relative 1e-9)",
+                        request.path, e->line, axis, axis, num(e->lo), num(e->hi), axis, num(length)));
+      }
+    };
+    check_extent(imported.x_box, 'x', s.x_length_m);
+    check_extent(imported.y_box, 'y', s.y_length_m);
+    s.particles = std::move(imported.particles);
+    for (std::size_t k = 0; k < s.particles.size(); ++k) {
+      check_particle(s.particles[k], particles, "from_file", {}, [&] {
+        return fmt::format("particle {} ({}:{})", k, request.path, imported.lines[k]);
+      });
+    }
+
+    // The agglomerate among imported particles: centred on the particle nearest
+    // particles.agglomerate.centre, the particles of that particle's material within the radius
+    // (minimum image), or the `count` nearest (select = "nearest").
+    if (auto agg = particles.table("agglomerate")) {
+      const std::uint32_t agg_material = material_ref(*agg, "material", s.materials);
+      if (!s.materials[agg_material].cohesive) {
+        agg->fail_derived("material", material_keys(s.materials[agg_material].name, {"cohesive"}),
+                          fmt::format("material {} is not cohesive; the agglomerate needs a material with "
+                                      "cohesive = true",
+                                      quoted_string(s.materials[agg_material].name)));
+      }
+      if (agg->has("centre_index")) {
+        agg->fail("centre_index", "is a lattice index; with particles.from_file give particles.agglomerate.centre "
+                                  "(m): the particle nearest it is the centre");
+      }
+      const Vec3 centre = req_vec3(*agg, "centre", "m");
+      const double radius = positive(*agg, "radius", req_number(*agg, "radius", "m"), "length in m");
+      const auto distance = [&](const Vec3& a, const Vec3& b) {
+        return norm(minimum_image(a - b, s.x_length_m, s.y_length_m));
+      };
+      std::uint32_t centre_id = 0;
+      for (std::uint32_t i = 1; i < s.particles.size(); ++i) {
+        if (distance(s.particles[i].position_m, centre) < distance(s.particles[centre_id].position_m, centre))
+          centre_id = i;
+      }
+      const std::uint32_t bed_material = s.particles[centre_id].material;
+      const Vec3 centre_position = s.particles[centre_id].position_m;
+      std::size_t selected = 0;
+      for (ParticleSpec& p : s.particles) {
+        if (p.material == bed_material && distance(p.position_m, centre_position) <= radius * (1.0 + 1e-9)) {
+          p.material = agg_material;
+          ++selected;
+        }
+      }
+      if (choice(*agg, "select", {"radius", "nearest"}, "radius") == "nearest") {
+        Scene::NearestAgglomerate sel;
+        sel.centre_id = centre_id;
+        sel.count = selected;
+        if (const Value* x = agg->find("count")) {
+          if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(s.particles.size()))
+            agg->fail("count", fmt::format("expected an integer from 2 to the file's {} particles, got {}",
+                                           s.particles.size(), describe(*x)));
+          sel.count = static_cast<std::size_t>(x->as_integer());
+        } else {
+          agg->put_default("count", Value(static_cast<std::int64_t>(sel.count)));
+        }
+        sel.material = agg_material;
+        sel.other_material = bed_material;
+        s.agglomerate_nearest = sel;
+      } else if (agg->has("count")) {
+        agg->fail_derived("count", {agg->key("select")}, "particles.agglomerate.count goes with select = \"nearest\"; "
+                                                         "with select = \"radius\" the radius decides");
+      }
+    }
+  } else {
+    for (const char* k : {"file_format", "type_materials"})
+      if (particles.has(k)) particles.fail(k, "goes with particles.from_file, which is not given");
+  }
+
   auto lattice = particles.table("lattice");
   if (lattice) {
     const auto counts = req_int3(*lattice, "counts");
@@ -1565,6 +1713,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
     }
 
     if (auto agg = particles.table("agglomerate")) {
+      if (agg->has("centre"))
+        agg->fail("centre", "goes with particles.from_file; the lattice's agglomerate is centred by centre_index");
       const std::uint32_t agg_material = material_ref(*agg, "material", s.materials);
       if (!s.materials[agg_material].cohesive) {
         agg->fail_derived("material", material_keys(s.materials[agg_material].name, {"cohesive"}),
@@ -1631,9 +1781,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
         }
       }
     }
-  } else if (particles.has("agglomerate")) {
+  } else if (particles.has("agglomerate") && !from_file) {
     rep.fail(particles.key("agglomerate"), particles.find("agglomerate"),
-             "[particles.agglomerate] selects lattice particles, but there is no [particles.lattice]");
+             "[particles.agglomerate] selects lattice (or particles.from_file) particles, but there is no "
+             "[particles.lattice]");
   }
 
   if (list != nullptr) {
@@ -1653,7 +1804,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
     }
   }
   if (s.particles.empty()) {
-    particles.fail_self("no particles: give [particles.lattice] and/or [[particles.list]] entries");
+    particles.fail_self("no particles: give [particles.lattice] and/or [[particles.list]] entries, or "
+                        "particles.from_file");
   }
   if (auto from = opt_string(particles, "from_run")) {
     if (from->empty()) particles.fail("from_run", "expected the path of an earlier run's HDF5 file, got an empty string");
@@ -1750,6 +1902,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
           kMaxGridCells);
       // Named at what placed the highest particle: the lattice or a list entry.
       const auto index = static_cast<std::size_t>(highest - s.particles.begin());
+      if (from_file) particles.fail_derived("from_file", grid_keys, reason);
       const std::size_t lattice_count = s.particles.size() - static_cast<std::size_t>(list_count);
       if (index < lattice_count)
         lattice->fail_derived("origin", joined({lattice->key("counts"), lattice->key("spacing")}, grid_keys), reason);
