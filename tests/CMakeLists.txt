@@ -132,3 +132,22 @@ add_test(NAME scene_paper_no_cohesion_run
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: scene input (overrides, messages) and particle imports ---
+# A bed poured and settled by LAMMPS itself (tests/data/lammps/settle_bed.in, units si, atom
+# style sphere, write_data), imported by `dem run` through particles.from_file; with a CSV
+# file and malformed files of each kind (tests/check_particle_import.py, h5py).
+find_program(DEM_LMP lmp REQUIRED)  # Debian package lammps (tools/setup.sh)
+set(DEM_IMPORT_DIR ${CMAKE_CURRENT_BINARY_DIR}/particle_import)
+file(MAKE_DIRECTORY ${DEM_IMPORT_DIR})
+add_test(NAME particle_import_lammps_bed
+         COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=1
+                 ${DEM_LMP} -in ${CMAKE_CURRENT_SOURCE_DIR}/data/lammps/settle_bed.in
+                 -var out ${DEM_IMPORT_DIR}/bed.data -log none -screen none)
+set_tests_properties(particle_import_lammps_bed PROPERTIES FIXTURES_SETUP lammps_bed
+                     WORKING_DIRECTORY ${DEM_IMPORT_DIR})
+add_test(NAME particle_import_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_particle_import.py $<TARGET_FILE:dem>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/data/lammps/bed_import.toml ${DEM_IMPORT_DIR}/bed.data
+                 ${DEM_IMPORT_DIR}/work)
+set_tests_properties(particle_import_check PROPERTIES FIXTURES_REQUIRED lammps_bed)

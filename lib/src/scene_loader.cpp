@@ -1585,7 +1585,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     s.particles = std::move(imported.particles);
     for (std::size_t k = 0; k < s.particles.size(); ++k) {
       check_particle(s.particles[k], particles, "from_file", {}, [&] {
-        return fmt::format("particle {} ({}:{})", k, request.path, imported.lines[k]);
+        return fmt::format("{}:{}: particle {}", request.path, imported.lines[k], k);
       });
     }
 
