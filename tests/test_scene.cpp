@@ -382,7 +382,7 @@ TEST_CASE("--set errors name the key") {
     CHECK(e.key().empty());
     CHECK(e.reason().find("malformed") != std::string::npos);
   }
-  SUBCASE("a value that is not TOML and not a bare word") {
+  SUBCASE("a value that is not TOML is a string, refused where a number is expected") {
     CHECK(error_of(kPairScene, {"run.time=1e-3 s"}).key() == "run.time");
     CHECK(error_of(kPairScene, {"run.time="}).key() == "run.time");
   }
@@ -772,4 +772,373 @@ TEST_CASE(
     CHECK(e.key() == "domain");
   }
   fs::remove_all(dir);
+}
+
+// --- issue 9: overrides, messages, particle imports --------------------------------------
+
+namespace {
+
+dem::SceneError file_error_of(const std::string& path, const std::vector<std::string>& overrides = {}) {
+  try {
+    (void)dem::load_scene_file(path, overrides);
+  } catch (const dem::SceneError& e) {
+    return e;
+  }
+  FAIL("expected a SceneError");
+  return dem::SceneError("", "", "");
+}
+
+bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+std::string fmt_line(const std::filesystem::path& file, unsigned line) { return file.string() + ":" + std::to_string(line); }
+
+}  // namespace
+
+TEST_CASE("an override of run.time replaces the file's run.periods, and the other way round") {
+  const dem::Scene by_time = dem::load_scene_file(paper_path(), {"run.time=0.0005"});
+  CHECK(by_time.end_time_s == 0.0005);
+  CHECK(contains(by_time.resolved_toml, "\ntime = 0.0005\n"));
+  CHECK_FALSE(contains(by_time.resolved_toml, "periods ="));  // only the one in force
+  check_round_trip(by_time);
+
+  std::string text = kPairScene;  // run.time in the file
+  const dem::Scene by_periods = dem::load_scene_text(
+      text, "pair.toml", {"walls.bottom.stiffness=1500", "vibration.frequency=50", "vibration.amplitude=0", "run.periods=2"});
+  CHECK(by_periods.end_time_s == doctest::Approx(0.04));
+  CHECK_FALSE(contains(by_periods.resolved_toml, "\ntime ="));  // ("# end time = ..." is the comment on periods)
+  check_round_trip(by_periods);
+
+  // Both from --set, or both in the file: still a contradiction.
+  const auto both_set = error_of(kPairScene, {"vibration.frequency=50", "walls.bottom.stiffness=1", "vibration.amplitude=0",
+                                              "run.periods=2", "run.time=1"});
+  CHECK(both_set.key() == "run.time");
+  CHECK(both_set.file() == "x.toml (--set)");
+  text.replace(text.find("time = 2.0e-3"), 13, "time = 2.0e-3\nperiods = 1");
+  const auto both_in_file = error_of(text);
+  CHECK(both_in_file.key() == "run.time");
+  CHECK(both_in_file.file() == "x.toml");
+  CHECK(both_in_file.line() > 0);
+}
+
+TEST_CASE("a check that compares two keys blames the one set with --set") {
+  struct Case {
+    std::string set, key;
+  };
+  // Each override breaks a check between two keys whose other key is in paper.toml.
+  const Case cases[] = {
+      {"integrator.dt=3.17", "integrator.dt"},                     // run shorter than a step (run.periods)
+      {"vibration.frequency=0.1", "vibration.frequency"},          // wall amplitude above walls.top.z
+      {"vibration.phi=1e7", "vibration.phi"},                      // the same through phi
+      {"vibration.offset=0.01", "vibration.offset"},               // the lattice below the wall
+      {"walls.top.z=1e-3", "walls.top.z"},                         // the lattice above the top wall
+      {"particles.lattice.spacing=1e-3", "particles.lattice.spacing"},  // the lattice outside the box
+      {"particles.lattice.counts=[4,4,4]", "particles.lattice.counts"},  // centre_index outside the lattice
+      {"neighbor.skin=1e-3", "neighbor.skin"},                     // box too small for the grid (domain.x_length)
+      {"materials.bed.diameter=1e-3", "materials.bed.diameter"},   // the same through a diameter
+      {"run.periods=1e6", "run.periods"},                          // too many rows at output.series_interval
+      {"materials.agglomerate.cohesive=false", "materials.agglomerate.cohesive"},  // surface_energy unused
+      {"materials.agglomerate.density=1e-300", "materials.agglomerate.density"},   // mass (diameter)
+      {"contact.jkr.damping=\"none\"", "contact.jkr.damping"},     // contact.jkr.restitution unused
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.set);
+    const auto e = file_error_of(paper_path(), {c.set});
+    CHECK(e.key() == c.key);
+    CHECK(e.file() == paper_path() + " (--set)");
+    CHECK(e.line() == 0);
+  }
+}
+
+TEST_CASE("an unknown key without a near match lists the keys of its table") {
+  const auto steps = error_of(kPairScene, {"run.steps=10"});
+  CHECK(steps.key() == "run.steps");
+  CHECK(steps.reason() == "unknown key; [run] has: periods, time");
+  CHECK(error_of(kPairScene, {"output.dump_interval=1"}).reason() ==
+        "unknown key; [output] has: series_interval, snapshot_interval, checkpoint_interval");
+  CHECK(contains(error_of(kPairScene, {"bogus=1"}).reason(), "the top level has: description, domain, gravity"));
+  CHECK(contains(error_of(kPairScene, {"materials.bed.colour=1"}).reason(), "[materials.bed] has: diameter, density"));
+  CHECK(error_of(kPairScene, {"run.tme=1"}).reason() == "unknown key; did you mean `run.time`?");  // near: kept
+  std::string text = kPairScene;
+  text += "steps = 10\n";  // in the file's [run]
+  CHECK(error_of(text).reason() == "unknown key; [run] has: periods, time");
+}
+
+TEST_CASE("a string where a number is expected: the hint is an override that loads") {
+  for (const std::string given : {"vibration.frequency=100 Hz", "vibration.frequency=\"100 Hz\"",
+                                   "vibration.frequency=100Hz", "vibration.frequency=\"100\""}) {
+    CAPTURE(given);
+    const auto e = file_error_of(paper_path(), {given});
+    CHECK(e.key() == "vibration.frequency");
+    const std::string hint = "; write --set ";
+    const auto at = e.reason().find(hint);
+    REQUIRE(at != std::string::npos);
+    const std::string suggested = e.reason().substr(at + hint.size());
+    CHECK(suggested == "vibration.frequency=100");
+    const dem::Scene s = dem::load_scene_file(paper_path(), {suggested, "run.periods=0.1"});
+    CHECK(s.vibration->frequency_hz == 100.0);
+  }
+  const auto time = error_of(kPairScene, {"run.time=1e-3 s"});
+  CHECK(contains(time.reason(), "write --set run.time=1e-3"));
+  CHECK(dem::load_scene_text(kPairScene, "x.toml", {"run.time=1e-3"}).end_time_s == 1e-3);
+  // A unit other than the key's gives no command (the suggestion would not be right).
+  const auto khz = file_error_of(paper_path(), {"vibration.frequency=0.1 kHz"});
+  CHECK(contains(khz.reason(), "give a number in Hz without a unit"));
+  CHECK_FALSE(contains(khz.reason(), "--set"));
+  // In the file, the hint is a line of the file.
+  std::string text = kPairScene;
+  text.replace(text.find("time = 2.0e-3"), 13, "time = \"2e-3 s\"");
+  CHECK(contains(error_of(text).reason(), "write time = 2e-3 (a number in s, no quotes)"));
+}
+
+TEST_CASE("a --set value that is not TOML is a string: bare paths for particles.from_run") {
+  for (const std::string path : {"settled.h5", "runs/a.h5", "/tmp/x/a.h5", "../b c.h5"}) {
+    CAPTURE(path);
+    // load_scene_text does not read the earlier run: the path is only stored.
+    const dem::Scene s = dem::load_scene_text(kPairScene, "x.toml", {"particles.from_run=" + path});
+    REQUIRE(s.initial_state_path.has_value());
+    CHECK(*s.initial_state_path == path);
+  }
+  // A value that begins as TOML does (a string, an array, an inline table) must be TOML.
+  for (const std::string bad : {"[1, 2", "\"open", "{ a = 1"}) {
+    CAPTURE(bad);
+    CHECK(contains(error_of(kPairScene, {"particles.from_run=" + bad}).reason(), "cannot read"));
+  }
+}
+
+TEST_CASE("every message caused by an override carries the (--set) origin and the key") {
+  struct Case {
+    std::vector<std::string> set;
+    std::string key;
+  };
+  const Case cases[] = {
+      {{"run.steps=1"}, "run.steps"},                                    // unknown key
+      {{"domain.x_length.foo=1"}, "domain.x_length.foo"},                // below a value
+      {{"particles.list.material=\"bed\""}, "particles.list.material"},  // inside [[particles.list]]
+      {{"run.time=[1,"}, "run.time"},                                    // not TOML
+      {{"run.time=1e400"}, "run.time"},                                  // does not fit a double
+      {{"run.time=-1"}, "run.time"},                                     // out of range
+      {{"run.time=abc"}, "run.time"},                                    // wrong type
+      {{"integrator.kind=fast"}, "integrator.kind"},                     // not a choice
+      {{"materials.bed=1"}, "materials.bed"},                            // not a table
+      {{"walls.bottom.stiffness=1500", "vibration.phase=1"}, "vibration.frequency"},  // missing, in a table --set made
+      {{"integrator.max_dt=1"}, "integrator.max_dt"},                    // unused with kind = "fixed"
+      {{"domain.x_length=1e-4"}, "domain.x_length"},                     // derived: particles outside
+      {{"neighbor.skin=1e-3"}, "neighbor.skin"},                         // derived: box too small
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.key);
+    const auto e = error_of(kPairScene, c.set);
+    CHECK(e.key() == c.key);
+    CHECK(e.file() == "x.toml (--set)");
+    CHECK(contains(e.what(), "x.toml (--set): " + c.key + ": "));
+  }
+  // A prescribed particle in the file, gravity from --set: gravity is blamed.
+  std::string text = kPairScene;
+  text.replace(text.find("material = \"bed\""), 16, "material = \"bed\"\nprescribed = true");
+  const auto gravity = error_of(text, {"gravity.acceleration=9.81"});
+  CHECK(gravity.key() == "gravity.acceleration");
+  CHECK(gravity.file() == "x.toml (--set)");
+  // particles.from_run read after loading (load_scene_file): its problems carry the origin too.
+  const auto from_run = file_error_of(paper_path(), {"particles.from_run=/nonexistent/settled.h5"});
+  CHECK(from_run.key() == "particles.from_run");
+  CHECK(from_run.file() == paper_path() + " (--set)");
+}
+
+namespace {
+
+// A scene of one material in a 1 mm box with walls, whose particles come from `file`
+// (relative to the scene, which is written into `dir`).
+std::filesystem::path import_scene(const std::filesystem::path& dir, const std::string& file,
+                                   const std::string& extra = "") {
+  const auto scene = dir / "import.toml";
+  std::ofstream(scene) << R"(
+[domain]
+x_length = 1.0e-3
+y_length = 1.0e-3
+
+[materials.bed]
+diameter = 1.0e-4
+density = 1500.0
+
+[materials.agglomerate]
+diameter = 1.0e-4
+density = 1500.0
+youngs_modulus = 1.0e8
+poisson_ratio = 0.3
+cohesive = true
+surface_energy = 0.25e-3
+
+[contact.linear]
+stiffness = 1500.0
+restitution = 0.9
+
+[contact.jkr]
+
+[walls.bottom]
+
+[walls.top]
+z = 2.0e-3
+
+[run]
+time = 1.0e-3
+
+[particles]
+from_file = ")" << file << "\"\n"
+                       << extra;
+  return scene;
+}
+
+std::filesystem::path scratch(const std::string& tag) {
+  const auto dir = std::filesystem::temp_directory_path() / ("dem_test_scene_" + tag + "_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+const char* kLammpsData = R"(LAMMPS data file via write_data, version 29 Sep 2021, timestep = 0
+
+3 atoms
+2 atom types
+
+0 0.001 xlo xhi
+0 0.001 ylo yhi
+0 0.002 zlo zhi
+
+Atoms # sphere
+
+2 1 0.0001 1500 3e-4 1e-4 1e-4 0 0 0
+1 1 0.0001 1500 1e-4 1e-4 1e-4 0 0 0
+3 2 0.0001 1500 2e-4 1e-4 1e-4 0 0 0
+
+Velocities
+
+1 0.1 0 0 0 0 0
+2 0 0.2 0 0 0 0
+3 0 0 0.3 0 0 0
+)";
+
+}  // namespace
+
+TEST_CASE("particles.from_file: a CSV table and a LAMMPS data file, relative to the scene") {
+  const auto dir = scratch("import");
+  std::ofstream(dir / "bed.csv") << "# comment line\nz, x, y, material, vz  # columns in any order\n"
+                                    "1e-4, 1e-4, 2e-4, bed, 0.5\n\n1e-4, 2e-4, 2e-4, agglomerate, -0.5\n";
+  const dem::Scene csv = dem::load_scene_file(import_scene(dir, "bed.csv").string());
+  REQUIRE(csv.particles.size() == 2);
+  CHECK(csv.particles[0].position_m.x == 1e-4);
+  CHECK(csv.particles[0].position_m.y == 2e-4);
+  CHECK(csv.particles[0].velocity_m_per_s.z == 0.5);
+  CHECK(csv.particles[1].material == 1);
+  CHECK(contains(csv.resolved_toml, "from_file = \"" + (dir / "bed.csv").string() + "\""));  // absolute
+  CHECK(contains(csv.resolved_toml, "file_format = \"csv\""));                            // the default, written
+  check_round_trip(csv);
+
+  std::ofstream(dir / "bed.data") << kLammpsData;
+  // Default mapping: type k -> the k-th material in scene order.
+  const dem::Scene lammps = dem::load_scene_file(import_scene(dir, "bed.data").string());
+  REQUIRE(lammps.particles.size() == 3);
+  CHECK(lammps.particles[0].position_m.x == 1e-4);  // atom id 1 -> particle 0
+  CHECK(lammps.particles[0].velocity_m_per_s.x == 0.1);
+  CHECK(lammps.particles[1].velocity_m_per_s.y == 0.2);
+  CHECK(lammps.particles[2].material == 1);
+  const dem::Scene mapped = dem::load_scene_file(
+      import_scene(dir, "bed.data").string(), {"particles.type_materials=[\"agglomerate\", \"bed\"]"});
+  CHECK(mapped.particles[0].material == 1);
+  CHECK(mapped.particles[2].material == 0);
+  // An extension that names no format needs particles.file_format.
+  std::filesystem::copy_file(dir / "bed.data", dir / "bed.txt");
+  CHECK(file_error_of(import_scene(dir, "bed.txt").string()).key() == "particles.from_file");
+  CHECK(dem::load_scene_file(import_scene(dir, "bed.txt", "file_format = \"lammps-data\"\n").string()).particles.size() ==
+        3);
+  // The file gives all the particles: not with a lattice or a list.
+  const auto with_lattice = file_error_of(import_scene(dir, "bed.csv").string(), {"particles.lattice.counts=[1,1,1]"});
+  CHECK(with_lattice.key() == "particles.from_file");
+  CHECK(contains(with_lattice.reason(), "give no [particles.lattice] with it"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("particles.agglomerate selects among imported particles: by radius, or the nearest") {
+  const auto dir = scratch("agglomerate");
+  // A row of 9 touching particles along x at z = 1e-4, the middle one at x = 5e-4.
+  std::ofstream csv(dir / "row.csv");
+  csv << "x,y,z,material\n";
+  for (int i = 0; i < 9; ++i) csv << (1 + i) * 1e-4 << ",5e-4,1e-4,bed\n";
+  csv.close();
+  const std::string agg = "\n[particles.agglomerate]\nmaterial = \"agglomerate\"\ncentre = [5.1e-4, 5e-4, 1e-4]\n";
+  const auto scene = import_scene(dir, "row.csv", agg + "radius = 2.0e-4\n");
+  const dem::Scene s = dem::load_scene_file(scene.string());
+  // Within 2e-4 of the particle at 5e-4 (nearest the centre point): 3e-4 ... 7e-4, five.
+  CHECK(count_material(s, "agglomerate") == 5);
+  for (int i = 0; i < 9; ++i) CHECK((s.particles[i].material == 1) == (i >= 2 && i <= 6));
+  const dem::Scene nearest =
+      dem::load_scene_file(import_scene(dir, "row.csv", agg + "radius = 2.0e-4\nselect = \"nearest\"\ncount = 3\n").string());
+  CHECK(count_material(nearest, "agglomerate") == 3);
+  for (int i = 0; i < 9; ++i) CHECK((nearest.particles[i].material == 1) == (i >= 3 && i <= 5));
+  CHECK(file_error_of(import_scene(dir, "row.csv", agg + "radius = 2.0e-4\ncentre_index = [1, 1, 1]\n").string()).key() ==
+        "particles.agglomerate.centre_index");
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("malformed particle files are refused naming the file, the line and the reason") {
+  const auto dir = scratch("malformed");
+  struct Case {
+    std::string name, text, extra;
+    unsigned line;  // 0: no line
+    std::string reason;
+  };
+  std::string data = kLammpsData;
+  const auto edit = [&](const std::string& from, const std::string& to) {
+    std::string t = data;
+    t.replace(t.find(from), from.size(), to);
+    return t;
+  };
+  const Case cases[] = {
+      {"bad_number.csv", "x,y,z,material\n1e-4,1e-4x,1e-4,bed\n", "", 2, "bad number `1e-4x` for y (m)"},
+      {"nan.csv", "x,y,z,material\n1e-4,nan,1e-4,bed\n", "", 2, "y (m) is `nan`, not a finite number"},
+      {"missing_column.csv", "x,y,material\n1e-4,1e-4,bed\n", "", 1, "the header has no column `z`"},
+      {"unknown_column.csv", "x,y,z,w\n", "", 1, "unknown column `w`"},
+      {"twice.csv", "x,y,z,x\n", "", 1, "column `x` is named twice"},
+      {"no_material.csv", "x,y,z\n1e-4,1e-4,1e-4\n", "", 1, "no column `material`"},
+      {"count.csv", "x,y,z,material\n1e-4,1e-4,1e-4,bed\n2e-4,1e-4\n", "", 3, "2 fields, but the header names 4"},
+      {"material.csv", "# c\nx,y,z,material\n1e-4,1e-4,1e-4,sand\n", "", 3, "unknown material `sand`"},
+      {"empty.csv", "x,y,z,material\n", "", 0, "no particles"},
+      {"outside.csv", "x,y,z,material\n1e-4,1e-4,1e-4,bed\n1.5e-3,1e-4,1e-4,bed\n", "", 3,
+       "particle 1 at x = 0.0015 m is outside the box"},
+      {"above.csv", "x,y,z,material\n1e-4,1e-4,1.99e-3,bed\n", "", 2, "reaches above the top wall"},
+      {"bad_number.data", edit("3e-4 1e-4 1e-4", "3e-4 1e-4 zz"), "", 12, "bad number `zz` for z (m)"},
+      {"count.data", edit("3 2 0.0001 1500 2e-4 1e-4 1e-4 0 0 0\n", ""), "", 10,
+       "the Atoms section has 2 lines, but the header says 3 atoms"},
+      {"fields.data", edit("1 1 0.0001 1500 1e-4 1e-4 1e-4 0 0 0", "1 1 0.0001 1e-4 1e-4 1e-4"), "", 13,
+       "6 fields; an Atoms line of style sphere has 7"},
+      {"range.data", edit("2 1 0.0001", "4 1 0.0001"), "", 12, "atom id 4 is out of range"},
+      {"duplicate.data", edit("3 2 0.0001", "2 2 0.0001"), "", 14, "atom id 2 is given twice (first on line 12)"},
+      {"velocity_id.data", edit("3 0 0 0.3", "9 0 0 0.3"), "", 20, "atom id 9 is out of range"},
+      {"type.data", edit("3 2 0.0001", "3 3 0.0001"), "", 14, "atom type 3 is not one of the header's 2 atom types"},
+      {"types.data", edit("2 atom types", "3 atom types"), "", 4, "3 atom types, but 2 materials"},
+      {"diameter.data", edit("1 1 0.0001 1500", "1 1 0.00012 1500"), "", 13,
+       "atom 1 (type 1) has diameter 0.00012 m, material bed has 0.0001 m"},
+      {"density.data", edit("1 1 0.0001 1500", "1 1 0.0001 2500"), "", 13, "has density 2500 kg/m^3, material bed"},
+      {"units.data", edit("timestep = 0", "timestep = 0, units = metal"), "", 1, "LAMMPS units `metal`"},
+      {"style.data", edit("Atoms # sphere", "Atoms # atomic"), "", 10, "Atoms of style `atomic`"},
+      {"triclinic.data", edit("0 0.002 zlo zhi", "0 0.002 zlo zhi\n0 0 0 xy xz yz"), "", 9, "triclinic"},
+      {"box.data", edit("0 0.001 xlo xhi", "0 0.0011 xlo xhi"), "", 6, "is not the scene's periodic box"},
+      {"huge.data", edit("3 atoms", "20000000 atoms"), "", 3, "20000000 atoms; a scene may have at most 10000000"},
+      {"header.data", edit("3 atoms", "3 atoms\n2 ellipsoids"), "", 4, "unknown header line `2 ellipsoids`"},
+      {"section.data", edit("Velocities", "Bonds"), "", 16, "section `Bonds` is not read by dem"},
+      {"csv_types.csv", "x,y,z,material\n1e-4,1e-4,1e-4,bed\n", "type_materials = [\"bed\"]\n", 0,
+       "type_materials: maps LAMMPS atom types"},
+      {"missing.csv", "", "", 0, "cannot open file: no such file"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.name);
+    if (c.name != "missing.csv") std::ofstream(dir / c.name) << c.text;
+    const auto e = file_error_of(import_scene(dir, c.name, c.extra).string());
+    CAPTURE(e.what());
+    const std::string where = c.line > 0 ? fmt_line(dir / c.name, c.line) : (dir / c.name).string();
+    if (c.name != "csv_types.csv") {
+      CHECK(e.key() == "particles.from_file");
+      CHECK(contains(e.what(), where + ": "));
+    }
+    CHECK(contains(e.what(), c.reason));
+  }
+  std::filesystem::remove_all(dir);
 }

@@ -185,7 +185,7 @@ ImportedParticles read_csv(LineReader& r, const ParticleFileRequest& request, co
     out.particles.push_back(p);
     out.lines.push_back(r.line());
   }
-  if (out.particles.empty()) r.fail("no particles: the file has a header but no rows");
+  if (out.particles.empty()) r.fail_file("no particles: the file has a header but no rows");
   return out;
 }
 
