@@ -151,3 +151,7 @@ add_test(NAME particle_import_check
                  ${CMAKE_CURRENT_SOURCE_DIR}/data/lammps/bed_import.toml ${DEM_IMPORT_DIR}/bed.data
                  ${DEM_IMPORT_DIR}/work)
 set_tests_properties(particle_import_check PROPERTIES FIXTURES_REQUIRED lammps_bed)
+# The phi attribute of a run file is vibration.phi as given (17.0, not 16.999999999999996).
+add_test(NAME phi_attribute_as_given
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_phi_attribute.py $<TARGET_FILE:dem>
+                 ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${CMAKE_CURRENT_BINARY_DIR}/phi_attribute)

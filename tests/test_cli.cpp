@@ -209,3 +209,54 @@ TEST_CASE("dem study breakage refuses a bad phi or option before running anythin
   CHECK_FALSE(fs::exists(dir / "prepared"));
   CHECK_FALSE(fs::exists(dir / "kinetics.csv"));
 }
+
+// --- issue 9: overrides and their messages, through `dem run` ------------------------------
+
+TEST_CASE("an override of run.time replaces the scene's run.periods") {
+  const fs::path scene = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path out = scratch_dir() / "run_time.h5";
+  fs::remove(out);
+  const Result r = run("run " + quote(scene.string()) + " --set run.time=0.0002 --quiet --out " + quote(out.string()));
+  CAPTURE(r.output);
+  CHECK(r.status == 0);
+  CHECK(fs::exists(out));
+  fs::remove(out);
+  const Result both = run("run " + quote(scene.string()) + " --set run.time=0.0002 --set run.periods=1 --quiet --out " +
+                          quote(out.string()));
+  CHECK(both.status == 2);
+  CHECK(both.output.find("(--set): run.time: run.periods and run.time are both given") != std::string::npos);
+  CHECK_FALSE(fs::exists(out));
+}
+
+TEST_CASE("every message caused by --set names the key set, with the (--set) origin") {
+  const fs::path scene = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path out = scratch_dir() / "blamed.h5";
+  struct Case {
+    std::string set, key, must_contain;
+  };
+  const Case cases[] = {
+      {"integrator.dt=3.17", "integrator.dt", "shorter than one step"},           // was blamed on run.periods
+      {"vibration.frequency=0.1", "vibration.frequency", "walls.top.z"},          // was blamed on walls.top.z
+      {"output.dump_interval=1", "output.dump_interval", "[output] has: series_interval, snapshot_interval"},
+      {"run.steps=10", "run.steps", "unknown key; [run] has: periods, time"},
+      {"vibration.frequency=100 Hz", "vibration.frequency", "write --set vibration.frequency=100"},
+      {"integrator.dt=1e-5", "integrator.dt", "stability limit"},                 // checked by the integrator
+      {"particles.from_run=no_such_run.h5", "particles.from_run", "no such file"},  // a bare path is a string
+      {"particles.from_run=runs/a.h5", "particles.from_run", "no such file"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.set);
+    fs::remove(out);
+    const Result r = run("run " + quote(scene.string()) + " --set " + quote(c.set) + " --quiet --out " + quote(out.string()));
+    CAPTURE(r.output);
+    CHECK(r.status == 2);
+    CHECK(r.output.find(scene.string() + " (--set): " + c.key + ": ") != std::string::npos);
+    CHECK(r.output.find(c.must_contain) != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  // The suggested override works.
+  const Result fixed = run("run " + quote(scene.string()) + " --set vibration.frequency=100 --set run.periods=0.02 --quiet --out " +
+                           quote(out.string()));
+  CHECK(fixed.status == 0);
+  fs::remove(out);
+}
