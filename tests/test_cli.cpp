@@ -260,3 +260,34 @@ TEST_CASE("every message caused by --set names the key set, with the (--set) ori
   CHECK(fixed.status == 0);
   fs::remove(out);
 }
+
+TEST_CASE("checks made after loading (integrator, neighbour range) blame the key set with --set too") {
+  const fs::path paper = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path dir = scratch_dir();
+  // paper.toml with its (commented) integrator.dt given in the file.
+  const fs::path scene = dir / "paper_dt.toml";
+  {
+    std::ifstream in(paper);
+    std::ofstream out(scene);
+    for (std::string line; std::getline(in, line);) out << (line.rfind("# dt = 3.17e-8", 0) == 0 ? "dt = 3.17e-8" : line) << '\n';
+  }
+  const fs::path out = dir / "after_loading.h5";
+  struct Case {
+    std::string set, key;
+  };
+  const Case cases[] = {
+      {"contact.linear.stiffness=1e7", "contact.linear.stiffness"},  // the file's dt above the new limit
+      {"materials.agglomerate.surface_energy=10", "materials.agglomerate.surface_energy"},  // skin below 10 ruptures
+      {"neighbor.skin=1e-9", "neighbor.skin"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.set);
+    fs::remove(out);
+    const Result r = run("run " + quote(scene.string()) + " --set " + c.set + " --quiet --out " + quote(out.string()));
+    CAPTURE(r.output);
+    CHECK(r.status == 2);
+    CHECK(r.output.find(scene.string() + " (--set): " + c.key + ": ") != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  fs::remove(scene);
+}

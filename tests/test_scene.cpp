@@ -575,7 +575,8 @@ void check_refused(const std::string& folder, std::size_t at_least) {
       (void)dem::load_scene_file(f.path.string());
     } catch (const dem::SceneError& e) {
       threw = true;
-      CAPTURE(e.what());
+      const std::string message = e.what();
+    CAPTURE(message);
       CHECK(e.key() == f.expected_key);
       CHECK(e.file() == f.path.string());
       CHECK(std::string(e.what()).find('\r') == std::string::npos);
@@ -595,7 +596,8 @@ std::size_t check_lines(const std::string& folder) {
     try {
       (void)dem::load_scene_file(f.path.string());
     } catch (const dem::SceneError& e) {
-      CAPTURE(e.what());
+      const std::string message = e.what();
+    CAPTURE(message);
       const std::string full_text = read_bytes(f.path);
       if (f.expected_key.empty()) {
         CHECK(e.line() > 0);
@@ -1127,18 +1129,22 @@ TEST_CASE("malformed particle files are refused naming the file, the line and th
       {"csv_types.csv", "x,y,z,material\n1e-4,1e-4,1e-4,bed\n", "type_materials = [\"bed\"]\n", 0,
        "type_materials: maps LAMMPS atom types"},
       {"missing.csv", "", "", 0, "cannot open file: no such file"},
+      {"long_line.csv", "x,y,z,material\n1e-4,1e-4,1e-4,bed" + std::string(5000, ' ') + "\n", "", 2,
+       "a line of 5018 bytes; at most 4096"},
   };
   for (const Case& c : cases) {
     CAPTURE(c.name);
     if (c.name != "missing.csv") std::ofstream(dir / c.name) << c.text;
     const auto e = file_error_of(import_scene(dir, c.name, c.extra).string());
-    CAPTURE(e.what());
+    const std::string message = e.what();
+    CAPTURE(message);
     const std::string where = c.line > 0 ? fmt_line(dir / c.name, c.line) : (dir / c.name).string();
+    CHECK(e.line() > 0);  // of the scene's key
     if (c.name != "csv_types.csv") {
       CHECK(e.key() == "particles.from_file");
-      CHECK(contains(e.what(), where + ": "));
+      CHECK(contains(message, where + ": "));
     }
-    CHECK(contains(e.what(), c.reason));
+    CHECK(contains(message, c.reason));
   }
   std::filesystem::remove_all(dir);
 }

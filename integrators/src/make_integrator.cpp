@@ -11,7 +11,12 @@ namespace dem {
 std::unique_ptr<Integrator> make_integrator(const Scene& scene, System& system) {
   const double dt = scene.dt_s.value_or(system.default_time_step());
   if (!(dt < system.stability_limit())) {
-    throw SceneError(scene.file_of("integrator.dt"), "integrator.dt",
+    // The limit comes from the stiffest linear contact: an override of a stiffness or a density
+    // is what to blame when integrator.dt is the file's.
+    std::vector<std::string> others = {"contact.linear.stiffness", "walls.bottom.stiffness"};
+    for (const Material& m : scene.materials) others.push_back("materials." + m.name + ".density");
+    const std::string key = scene.blamed_key("integrator.dt", others);
+    throw SceneError(scene.file_of(key), key,
                      fmt::format("{:.4g} s is above the velocity-Verlet stability limit {:.4g} s (2/omega of the "
                                  "stiffest linear contact, t_c = {:.4g} s); use at most t_c/10",
                                  dt, system.stability_limit(), system.shortest_contact_time()));

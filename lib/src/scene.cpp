@@ -24,6 +24,14 @@ std::string Scene::file_of(std::string_view key) const {
   return source_path;
 }
 
+std::string Scene::blamed_key(const std::string& key, const std::vector<std::string>& others) const {
+  if (file_of(key) == source_path) {
+    for (const std::string& other : others)
+      if (file_of(other) != source_path) return other;
+  }
+  return key;
+}
+
 const Material* Scene::cohesive_material() const {
   for (const Material& m : materials) {
     if (m.cohesive) return &m;

@@ -1510,6 +1510,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
   // lattice and a list. dem/scene/particle_file.hpp reads the file; here it is checked
   // against the scene as the list is.
   const auto from_file = opt_string(particles, "from_file");
+  std::string from_file_path;  // absolute
   if (from_file) {
     if (from_file->empty())
       particles.fail("from_file", "expected the path of a particle file (CSV or LAMMPS data), got an empty string");
@@ -1525,7 +1526,7 @@ Loaded build_scene(Value& root, Reporter& rep) {
     std::filesystem::path path(*from_file);
     if (path.is_relative()) path = std::filesystem::path(rep.display()).parent_path() / path;
     path = std::filesystem::absolute(path).lexically_normal();
-    particles.v->as_table()["from_file"] = Value(path.string());
+    from_file_path = path.string();  // written into the tree at the end, so that errors keep the line
     const auto implied = format_from_extension(*from_file);
     if (!implied && !particles.has("file_format")) {
       particles.fail("from_file",
@@ -1991,6 +1992,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
         positive(output, "checkpoint_interval",
                  number_or(output, "checkpoint_interval", "s", 100.0 * s.series_interval_s), "interval in s");
   }
+  // The resolved scene names the particle file by its absolute path (a resumed run reads it
+  // from any folder).
+  if (from_file) particles.v->as_table()["from_file"] = Value(from_file_path);
   return out;
 }
 

@@ -102,8 +102,14 @@ System::System(const Scene& scene) : scene_(scene) {
         HertzJkr law(*model.jkr);
         // Bonded pairs interact down to the rupture overlap; the list must hold them.
         config.class_range_m.push_back(contact_distance - law.rupture_overlap() + law.touch_tolerance());
-        if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap()))
-          throw SceneError(scene.file_of("neighbor.skin"), "neighbor.skin", "must exceed 10 JKR rupture overlaps");
+        if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap())) {
+          // The rupture overlap comes from the pair's materials: blame an override of those.
+          std::vector<std::string> others;
+          for (const char* k : {"surface_energy", "youngs_modulus", "poisson_ratio", "diameter"})
+            for (const Material* x : {&ma, &mb}) others.push_back("materials." + x->name + "." + k);
+          const std::string key = scene.blamed_key("neighbor.skin", others);
+          throw SceneError(scene.file_of(key), key, "must exceed 10 JKR rupture overlaps");
+        }
         // Its time scale at the reference speed enters the default step only for scenes
         // without linear contacts (the JKR pairs' own stiffness is far below k_n).
         jkr_contact_time = std::min(jkr_contact_time, law.contact_time(reference_speed));

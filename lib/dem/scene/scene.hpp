@@ -83,6 +83,9 @@ struct Scene {
   // The file an error about `key` names: source_path, or "source_path (--set)" when the key
   // (or a table it is in) came from --set.
   std::string file_of(std::string_view key) const;
+  // The key an error of a check comparing `key` with `others` names: `key`, unless `key` is
+  // not from --set and one of `others` is (docs/scene.md, "--set overrides").
+  std::string blamed_key(const std::string& key, const std::vector<std::string>& others) const;
 
   // [domain]: periodic in x and y.
   double x_length_m = 0.0;
