@@ -247,7 +247,8 @@ TEST_CASE("every message caused by --set names the key set, with the (--set) ori
   for (const Case& c : cases) {
     CAPTURE(c.set);
     fs::remove(out);
-    const Result r = run("run " + quote(scene.string()) + " --set " + quote(c.set) + " --quiet --out " + quote(out.string()));
+    const Result r =
+        run("run " + quote(scene.string()) + " --set " + quote(c.set) + " --quiet --out " + quote(out.string()));
     CAPTURE(r.output);
     CHECK(r.status == 2);
     CHECK(r.output.find(scene.string() + " (--set): " + c.key + ": ") != std::string::npos);
@@ -255,8 +256,9 @@ TEST_CASE("every message caused by --set names the key set, with the (--set) ori
     CHECK_FALSE(fs::exists(out));
   }
   // The suggested override works.
-  const Result fixed = run("run " + quote(scene.string()) + " --set vibration.frequency=100 --set run.periods=0.02 --quiet --out " +
-                           quote(out.string()));
+  const Result fixed =
+      run("run " + quote(scene.string()) + " --set vibration.frequency=100 --set run.periods=0.02 --quiet --out " +
+          quote(out.string()));
   CHECK(fixed.status == 0);
   fs::remove(out);
 }
@@ -269,7 +271,8 @@ TEST_CASE("checks made after loading (integrator, neighbour range) blame the key
   {
     std::ifstream in(paper);
     std::ofstream out(scene);
-    for (std::string line; std::getline(in, line);) out << (line.rfind("# dt = 3.17e-8", 0) == 0 ? "dt = 3.17e-8" : line) << '\n';
+    for (std::string line; std::getline(in, line);)
+      out << (line.rfind("# dt = 3.17e-8", 0) == 0 ? "dt = 3.17e-8" : line) << '\n';
   }
   const fs::path out = dir / "after_loading.h5";
   struct Case {

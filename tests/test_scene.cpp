@@ -792,7 +792,9 @@ dem::SceneError file_error_of(const std::string& path, const std::vector<std::st
 
 bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
 
-std::string fmt_line(const std::filesystem::path& file, unsigned line) { return file.string() + ":" + std::to_string(line); }
+std::string fmt_line(const std::filesystem::path& file, unsigned line) {
+  return file.string() + ":" + std::to_string(line);
+}
 
 }  // namespace
 
@@ -805,14 +807,15 @@ TEST_CASE("an override of run.time replaces the file's run.periods, and the othe
 
   std::string text = kPairScene;  // run.time in the file
   const dem::Scene by_periods = dem::load_scene_text(
-      text, "pair.toml", {"walls.bottom.stiffness=1500", "vibration.frequency=50", "vibration.amplitude=0", "run.periods=2"});
+      text, "pair.toml",
+      {"walls.bottom.stiffness=1500", "vibration.frequency=50", "vibration.amplitude=0", "run.periods=2"});
   CHECK(by_periods.end_time_s == doctest::Approx(0.04));
   CHECK_FALSE(contains(by_periods.resolved_toml, "\ntime ="));  // ("# end time = ..." is the comment on periods)
   check_round_trip(by_periods);
 
   // Both from --set, or both in the file: still a contradiction.
-  const auto both_set = error_of(kPairScene, {"vibration.frequency=50", "walls.bottom.stiffness=1", "vibration.amplitude=0",
-                                              "run.periods=2", "run.time=1"});
+  const auto both_set = error_of(kPairScene, {"vibration.frequency=50", "walls.bottom.stiffness=1",
+                                              "vibration.amplitude=0", "run.periods=2", "run.time=1"});
   CHECK(both_set.key() == "run.time");
   CHECK(both_set.file() == "x.toml (--set)");
   text.replace(text.find("time = 2.0e-3"), 13, "time = 2.0e-3\nperiods = 1");
@@ -991,7 +994,8 @@ from_file = ")" << file << "\"\n"
 }
 
 std::filesystem::path scratch(const std::string& tag) {
-  const auto dir = std::filesystem::temp_directory_path() / ("dem_test_scene_" + tag + "_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("dem_test_scene_" + tag + "_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   return dir;
 }
@@ -1049,8 +1053,9 @@ TEST_CASE("particles.from_file: a CSV table and a LAMMPS data file, relative to 
   // An extension that names no format needs particles.file_format.
   std::filesystem::copy_file(dir / "bed.data", dir / "bed.txt");
   CHECK(file_error_of(import_scene(dir, "bed.txt").string()).key() == "particles.from_file");
-  CHECK(dem::load_scene_file(import_scene(dir, "bed.txt", "file_format = \"lammps-data\"\n").string()).particles.size() ==
-        3);
+  CHECK(
+      dem::load_scene_file(import_scene(dir, "bed.txt", "file_format = \"lammps-data\"\n").string()).particles.size() ==
+      3);
   // The file gives all the particles: not with a lattice or a list.
   const auto with_lattice = file_error_of(import_scene(dir, "bed.csv").string(), {"particles.lattice.counts=[1,1,1]"});
   CHECK(with_lattice.key() == "particles.from_file");
@@ -1071,12 +1076,13 @@ TEST_CASE("particles.agglomerate selects among imported particles: by radius, or
   // Within 2e-4 of the particle at 5e-4 (nearest the centre point): 3e-4 ... 7e-4, five.
   CHECK(count_material(s, "agglomerate") == 5);
   for (int i = 0; i < 9; ++i) CHECK((s.particles[i].material == 1) == (i >= 2 && i <= 6));
-  const dem::Scene nearest =
-      dem::load_scene_file(import_scene(dir, "row.csv", agg + "radius = 2.0e-4\nselect = \"nearest\"\ncount = 3\n").string());
+  const dem::Scene nearest = dem::load_scene_file(
+      import_scene(dir, "row.csv", agg + "radius = 2.0e-4\nselect = \"nearest\"\ncount = 3\n").string());
   CHECK(count_material(nearest, "agglomerate") == 3);
   for (int i = 0; i < 9; ++i) CHECK((nearest.particles[i].material == 1) == (i >= 3 && i <= 5));
-  CHECK(file_error_of(import_scene(dir, "row.csv", agg + "radius = 2.0e-4\ncentre_index = [1, 1, 1]\n").string()).key() ==
-        "particles.agglomerate.centre_index");
+  CHECK(
+      file_error_of(import_scene(dir, "row.csv", agg + "radius = 2.0e-4\ncentre_index = [1, 1, 1]\n").string()).key() ==
+      "particles.agglomerate.centre_index");
   std::filesystem::remove_all(dir);
 }
 

@@ -115,7 +115,8 @@ double number(const LineReader& r, std::string_view field, std::string_view what
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
   if (text.empty() || ec == std::errc::invalid_argument || end != text.data() + text.size())
     r.fail(fmt::format("bad number `{}` for {}", shown(field), what));
-  if (ec == std::errc::result_out_of_range) r.fail(fmt::format("{} `{}` is out of range for a double", what, shown(field)));
+  if (ec == std::errc::result_out_of_range)
+    r.fail(fmt::format("{} `{}` is out of range for a double", what, shown(field)));
   if (!std::isfinite(value)) r.fail(fmt::format("{} is `{}`, not a finite number", what, shown(field)));
   return value;
 }
@@ -150,7 +151,8 @@ ImportedParticles read_csv(LineReader& r, const ParticleFileRequest& request, co
                          "material",
                          shown(header[i])));
     }
-    if (!column.emplace(header[i], i).second) r.fail(fmt::format("column `{}` is named twice in the header", header[i]));
+    if (!column.emplace(header[i], i).second)
+      r.fail(fmt::format("column `{}` is named twice in the header", header[i]));
   }
   for (const char* required : {"x", "y", "z"})
     if (column.count(required) == 0) r.fail(fmt::format("the header has no column `{}` (required: x, y, z)", required));
@@ -177,7 +179,8 @@ ImportedParticles read_csv(LineReader& r, const ParticleFileRequest& request, co
     p.velocity_m_per_s = Vec3{value("vx", "vx (m/s)"), value("vy", "vy (m/s)"), value("vz", "vz (m/s)")};
     if (has_material) {
       const std::string_view name = fields[column.find("material")->second];
-      const auto m = std::find_if(materials.begin(), materials.end(), [&](const Material& x) { return x.name == name; });
+      const auto m =
+          std::find_if(materials.begin(), materials.end(), [&](const Material& x) { return x.name == name; });
       if (m == materials.end())
         r.fail(fmt::format("unknown material `{}` (materials: {})", shown(name), material_names(materials)));
       p.material = static_cast<std::uint32_t>(m - materials.begin());
@@ -205,7 +208,8 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
     const auto after = words(line.substr(at + 8));
     const std::string_view units = after.empty() ? std::string_view{} : after.front();
     if (units != "si")
-      r.fail(fmt::format("the file is in LAMMPS units `{}`; dem reads SI data files (LAMMPS `units si`)", shown(units)));
+      r.fail(
+          fmt::format("the file is in LAMMPS units `{}`; dem reads SI data files (LAMMPS `units si`)", shown(units)));
   }
 
   std::optional<std::int64_t> atom_count, type_count;
@@ -216,8 +220,9 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
   std::string section;
   while (in_header && r.next(line)) {
     const auto w = words(line);
-    const bool starts_numeric = !w.front().empty() && (std::isdigit(static_cast<unsigned char>(w.front()[0])) ||
-                                                       w.front()[0] == '-' || w.front()[0] == '+' || w.front()[0] == '.');
+    const bool starts_numeric =
+        !w.front().empty() && (std::isdigit(static_cast<unsigned char>(w.front()[0])) || w.front()[0] == '-' ||
+                               w.front()[0] == '+' || w.front()[0] == '.');
     if (!starts_numeric) {
       in_header = false;
       section = std::string(line);
@@ -240,8 +245,8 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
     } else if (w.size() == 4 && (w[2] == "xlo" || w[2] == "ylo" || w[2] == "zlo")) {
       const char axis = w[2][0];
       if (w[3] != std::string{axis} + "hi") r.fail(fmt::format("expected `{}lo {}hi`", axis, axis));
-      const ImportedParticles::Extent e{number(r, w[0], fmt::format("{}lo", axis)), number(r, w[1], fmt::format("{}hi", axis)),
-                                        r.line()};
+      const ImportedParticles::Extent e{number(r, w[0], fmt::format("{}lo", axis)),
+                                        number(r, w[1], fmt::format("{}hi", axis)), r.line()};
       if (axis == 'x') out.x_box = e;
       if (axis == 'y') out.y_box = e;
     } else if (w.size() == 6 && w[3] == "xy") {
@@ -251,7 +256,8 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
       if (integer(r, w[0], fmt::format("the number of {}", w.back())) != 0)
         r.fail(fmt::format("the file has {}; dem reads atom style sphere, which has none", w.back()));
     } else {
-      r.fail(fmt::format("unknown header line `{}` (dem reads atoms, atom types, xlo xhi, ylo yhi, zlo zhi)", shown(line)));
+      r.fail(fmt::format("unknown header line `{}` (dem reads atoms, atom types, xlo xhi, ylo yhi, zlo zhi)",
+                         shown(line)));
     }
   }
   if (!atom_count) r.fail_file("the header has no `N atoms` line");
@@ -327,7 +333,8 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
         out.lines[k] = r.line();
       } else {
         // Angular velocities (wx wy wz) are not read: dem's spheres are smooth and do not rotate.
-        p.velocity_m_per_s = Vec3{number(r, w[1], "vx (m/s)"), number(r, w[2], "vy (m/s)"), number(r, w[3], "vz (m/s)")};
+        p.velocity_m_per_s =
+            Vec3{number(r, w[1], "vx (m/s)"), number(r, w[2], "vy (m/s)"), number(r, w[3], "vz (m/s)")};
       }
     }
     if (seen != nullptr && rows != n) {

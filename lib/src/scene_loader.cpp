@@ -1435,9 +1435,11 @@ Loaded build_scene(Value& root, Reporter& rep) {
     if (choice(*vib, "start", {"moving", "rest"}, "moving") == "rest") {
       for (const char* k : {"phase", "offset"})
         if (vib->has(k))
-          vib->fail_derived(k, {vib->key("start")}, fmt::format("vibration.start = \"rest\" sets the phase (-pi/2) and the offset (the amplitude); "
-                                   "give no vibration.{} with it",
-                                   k));
+          vib->fail_derived(
+              k, {vib->key("start")},
+              fmt::format("vibration.start = \"rest\" sets the phase (-pi/2) and the offset (the amplitude); "
+                          "give no vibration.{} with it",
+                          k));
       v.phase_rad = -0.5 * std::numbers::pi;
       v.offset_m = v.amplitude_m;
     } else {
@@ -1451,7 +1453,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
   if (s.vibration) {
     for (const char* k : {"frequency", "phi", "amplitude", "phase", "offset", "start"})
       wall_keys.push_back(join_key("vibration", k));
-    if (s.vibration->phi) wall_keys = joined(wall_keys, material_keys(cohesive->name, {"diameter", "density", "surface_energy"}));
+    if (s.vibration->phi)
+      wall_keys = joined(wall_keys, material_keys(cohesive->name, {"diameter", "density", "surface_energy"}));
   }
   const double wall_z0 =
       s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m * std::sin(s.vibration->phase_rad) : 0.0;
@@ -1629,7 +1632,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
         sel.centre_id = centre_id;
         sel.count = selected;
         if (const Value* x = agg->find("count")) {
-          if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(s.particles.size()))
+          if (!x->is_integer() || x->as_integer() < 2 ||
+              x->as_integer() > static_cast<std::int64_t>(s.particles.size()))
             agg->fail("count", fmt::format("expected an integer from 2 to the file's {} particles, got {}",
                                            s.particles.size(), describe(*x)));
           sel.count = static_cast<std::size_t>(x->as_integer());
@@ -1757,8 +1761,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
         sel.count = selected;
         if (const Value* x = agg->find("count")) {
           if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(nx * ny * nz))
-            agg->fail_derived("count", {lattice->key("counts")}, fmt::format("expected an integer from 2 to the lattice's {} particles, got {}", nx * ny * nz,
-                                           describe(*x)));
+            agg->fail_derived("count", {lattice->key("counts")},
+                              fmt::format("expected an integer from 2 to the lattice's {} particles, got {}",
+                                          nx * ny * nz, describe(*x)));
           sel.count = static_cast<std::size_t>(x->as_integer());
         } else {
           agg->put_default("count", Value(static_cast<std::int64_t>(sel.count)));
@@ -1767,8 +1772,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
         sel.other_material = material;
         s.agglomerate_nearest = sel;
       } else if (agg->has("count")) {
-        agg->fail_derived("count", {agg->key("select")}, "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
-                           "radius decides");
+        agg->fail_derived("count", {agg->key("select")},
+                          "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
+                          "radius decides");
       }
     }
     for (std::size_t k = 0; k < nz; ++k) {
@@ -1798,8 +1804,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
       p.material = material_ref(entry, "material", s.materials);
       p.prescribed = opt_bool(entry, "prescribed").value_or(false);
       if (p.prescribed && s.gravity_m_per_s2)
-        entry.fail_derived("prescribed", {"gravity.acceleration"}, "a prescribed particle keeps its velocity, which gravity would change: "
-                                 "prescribed particles need a scene without [gravity]");
+        entry.fail_derived("prescribed", {"gravity.acceleration"},
+                           "a prescribed particle keeps its velocity, which gravity would change: "
+                           "prescribed particles need a scene without [gravity]");
       check_particle(p, entry, "position", {}, [&] { return fmt::format("particle {}", s.particles.size()); });
       s.particles.push_back(p);
     }
@@ -1869,14 +1876,16 @@ Loaded build_scene(Value& root, Reporter& rep) {
     const double cell = d_max + s.skin_m;
     const double need = 3.0 * cell;
     if (s.x_length_m < need) {
-      domain.fail_derived("x_length", grid_keys, fmt::format("the box is too small for the neighbour grid: need x_length >= 3 * "
-                                          "(largest diameter + neighbor.skin) = {} m, got {} m",
-                                          num(need), num(s.x_length_m)));
+      domain.fail_derived("x_length", grid_keys,
+                          fmt::format("the box is too small for the neighbour grid: need x_length >= 3 * "
+                                      "(largest diameter + neighbor.skin) = {} m, got {} m",
+                                      num(need), num(s.x_length_m)));
     }
     if (s.y_length_m < need) {
-      domain.fail_derived("y_length", grid_keys, fmt::format("the box is too small for the neighbour grid: need y_length >= 3 * "
-                                          "(largest diameter + neighbor.skin) = {} m, got {} m",
-                                          num(need), num(s.y_length_m)));
+      domain.fail_derived("y_length", grid_keys,
+                          fmt::format("the box is too small for the neighbour grid: need y_length >= 3 * "
+                                      "(largest diameter + neighbor.skin) = {} m, got {} m",
+                                      num(need), num(s.y_length_m)));
     }
     // The engine's neighbour grid is dense: cells of (largest diameter + skin) across the box
     // in x and y and across the particles' extent in z. Its size at t = 0 is bounded here.
@@ -1976,8 +1985,10 @@ Loaded build_scene(Value& root, Reporter& rep) {
           kMaxSeriesRows);
       // With the default interval of period / 100 and run.time, the frequency sets the rows.
       if (interval_given) output.fail_derived("series_interval", joined({run.key(run_key)}, end_time_keys), reason);
-      run.fail_derived(run_key, periods || !s.vibration ? std::vector<std::string>{} : std::vector<std::string>{"vibration.frequency"},
-                       reason);
+      run.fail_derived(
+          run_key,
+          periods || !s.vibration ? std::vector<std::string>{} : std::vector<std::string>{"vibration.frequency"},
+          reason);
     }
     if (auto snap = opt_number(output, "snapshot_interval", "s")) {
       s.snapshot_interval_s = positive(output, "snapshot_interval", *snap, "interval in s");

@@ -178,7 +178,8 @@ System::System(const Scene& scene) : scene_(scene) {
 void System::record_initial_bonds(const Scene& scene) {
   if (!bonds_) {
     if (!scene.initial_bonds.empty())
-      throw SceneError(scene.file_of("particles.from_run"), "particles.from_run", "bonds given, but the scene has no cohesive particles");
+      throw SceneError(scene.file_of("particles.from_run"), "particles.from_run",
+                       "bonds given, but the scene has no cohesive particles");
     return;
   }
   std::vector<std::size_t> index_of(particles_.size());
