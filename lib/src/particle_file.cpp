@@ -203,7 +203,7 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
                                    const std::vector<Material>& materials) {
   std::string_view line;
   if (!r.next(line, true)) r.fail_file("the file is empty (a LAMMPS data file starts with a title line)");
-  // LAMMPS since 2022 writes the units style into the title ("..., units = si").
+  // Newer LAMMPS versions write the units style into the title ("..., units = si"); 29 Sep 2021 does not.
   if (const auto at = line.find("units = "); at != std::string_view::npos) {
     const auto after = words(line.substr(at + 8));
     const std::string_view units = after.empty() ? std::string_view{} : after.front();
