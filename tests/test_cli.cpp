@@ -513,3 +513,88 @@ TEST_CASE("issue 9: dem bench and dem study work from an empty folder and refuse
   CHECK(fs::file_size(dir / "breakage_study" / "report" / "reproduction.md") > 0);
   fs::remove_all(dir);
 }
+
+// --- issue 9: overrides and their messages, through `dem run` ------------------------------
+
+TEST_CASE("an override of run.time replaces the scene's run.periods") {
+  const fs::path scene = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path out = scratch_dir() / "run_time.h5";
+  fs::remove(out);
+  const Result r = run("run " + quote(scene.string()) + " --set run.time=0.0002 --quiet --out " + quote(out.string()));
+  CAPTURE(r.output);
+  CHECK(r.status == 0);
+  CHECK(fs::exists(out));
+  fs::remove(out);
+  const Result both = run("run " + quote(scene.string()) + " --set run.time=0.0002 --set run.periods=1 --quiet --out " +
+                          quote(out.string()));
+  CHECK(both.status == 2);
+  CHECK(both.output.find("(--set): run.time: run.periods and run.time are both given") != std::string::npos);
+  CHECK_FALSE(fs::exists(out));
+}
+
+TEST_CASE("every message caused by --set names the key set, with the (--set) origin") {
+  const fs::path scene = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path out = scratch_dir() / "blamed.h5";
+  struct Case {
+    std::string set, key, must_contain;
+  };
+  const Case cases[] = {
+      {"integrator.dt=3.17", "integrator.dt", "shorter than one step"},           // was blamed on run.periods
+      {"vibration.frequency=0.1", "vibration.frequency", "walls.top.z"},          // was blamed on walls.top.z
+      {"output.dump_interval=1", "output.dump_interval", "[output] has: series_interval, snapshot_interval"},
+      {"run.steps=10", "run.steps", "unknown key; [run] has: periods, time"},
+      {"vibration.frequency=100 Hz", "vibration.frequency", "write --set vibration.frequency=100"},
+      {"integrator.dt=1e-5", "integrator.dt", "stability limit"},                 // checked by the integrator
+      {"particles.from_run=no_such_run.h5", "particles.from_run", "no such file"},  // a bare path is a string
+      {"particles.from_run=runs/a.h5", "particles.from_run", "no such file"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.set);
+    fs::remove(out);
+    const Result r =
+        run("run " + quote(scene.string()) + " --set " + quote(c.set) + " --quiet --out " + quote(out.string()));
+    CAPTURE(r.output);
+    CHECK(r.status == 2);
+    CHECK(r.output.find(scene.string() + " (--set): " + c.key + ": ") != std::string::npos);
+    CHECK(r.output.find(c.must_contain) != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  // The suggested override works.
+  const Result fixed =
+      run("run " + quote(scene.string()) + " --set vibration.frequency=100 --set run.periods=0.02 --quiet --out " +
+          quote(out.string()));
+  CHECK(fixed.status == 0);
+  fs::remove(out);
+}
+
+TEST_CASE("checks made after loading (integrator, neighbour range) blame the key set with --set too") {
+  const fs::path paper = fs::path(env("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml";
+  const fs::path dir = scratch_dir();
+  // paper.toml with its (commented) integrator.dt given in the file.
+  const fs::path scene = dir / "paper_dt.toml";
+  {
+    std::ifstream in(paper);
+    std::ofstream out(scene);
+    for (std::string line; std::getline(in, line);)
+      out << (line.rfind("# dt = 3.17e-8", 0) == 0 ? "dt = 3.17e-8" : line) << '\n';
+  }
+  const fs::path out = dir / "after_loading.h5";
+  struct Case {
+    std::string set, key;
+  };
+  const Case cases[] = {
+      {"contact.linear.stiffness=1e7", "contact.linear.stiffness"},  // the file's dt above the new limit
+      {"materials.agglomerate.surface_energy=10", "materials.agglomerate.surface_energy"},  // skin below 10 ruptures
+      {"neighbor.skin=1e-9", "neighbor.skin"},
+  };
+  for (const Case& c : cases) {
+    CAPTURE(c.set);
+    fs::remove(out);
+    const Result r = run("run " + quote(scene.string()) + " --set " + c.set + " --quiet --out " + quote(out.string()));
+    CAPTURE(r.output);
+    CHECK(r.status == 2);
+    CHECK(r.output.find(scene.string() + " (--set): " + c.key + ": ") != std::string::npos);
+    CHECK_FALSE(fs::exists(out));
+  }
+  fs::remove(scene);
+}
