@@ -156,16 +156,18 @@ def _():
 
 @check("study_defaults_not_docs", "--out-dir and --docs default to docs: a study overwrites the committed reports")
 def _():
-    r = dem("study", "breakage", "--help")
-    text = r.stdout
-    m_out = re.search(r"--out-dir\s+\S+\s+\[([^\]]*)\]", text)
-    m_docs = re.search(r"--docs\s+\S+\s+\[([^\]]*)\]", text)
-    expect(m_out and m_docs, "no defaults shown for --out-dir and --docs in `dem study breakage --help`")
-    expect(m_docs.group(1).strip('"') != "docs" and m_out.group(1).strip('"') != "docs",
-           f"defaults: --out-dir {m_out.group(1)}, --docs {m_docs.group(1)}")
-    r = dem("study", "work-precision", "--help")
-    m = re.search(r"--docs\s+\S+\s+\[([^\]]*)\]", r.stdout)
-    expect(m is not None and m.group(1).strip('"') != "docs", "study work-precision --docs defaults to docs")
+    def default(help_text, option):
+        """The default CLI11 shows for an option: `--opt TEXT=value` or `(default: value)`."""
+        line = next((l for l in help_text.splitlines() if l.strip().startswith(option + " ")), "")
+        m = re.search(option + r"\s+\S+?=(\S+)", line) or re.search(r"\(default: ([^)]*)\)", line)
+        return m.group(1).strip('"') if m else None
+
+    text = dem("study", "breakage", "--help").stdout
+    out_dir, docs = default(text, "--out-dir"), default(text, "--docs")
+    expect(out_dir is not None and docs is not None, "no defaults shown for --out-dir and --docs")
+    expect("docs" not in (out_dir, docs), f"study breakage defaults: --out-dir {out_dir}, --docs {docs}")
+    wp_docs = default(dem("study", "work-precision", "--help").stdout, "--docs")
+    expect(wp_docs is not None and wp_docs != "docs", f"study work-precision --docs defaults to {wp_docs}")
 
 
 @check("study_report_script_found", "with --scene a study computes everything, then cannot find its report script")
