@@ -7,6 +7,8 @@ add_library(dem_lib
   src/scene_loader.cpp
   src/run_writer.cpp
   src/writer_process.cpp
+  src/snapshot_file.cpp
+  src/xdmf.cpp
   src/breakage_rate.cpp
   src/breakage_ensemble.cpp
   src/initial_state.cpp

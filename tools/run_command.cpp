@@ -2,12 +2,14 @@
 // `dem run --resume FILE.h5 [--set run.periods=P | --set run.time=T]`: continue a run from
 // its latest checkpoint, in place (docs/output.md, "/checkpoint"; docs/reliability.md).
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <fmt/format.h>
 #include <memory>
 #include <optional>
@@ -53,17 +55,32 @@ RunMetadata metadata_of(const Scene& scene, const System& system, const Integrat
   return m;
 }
 
-// Particle data in id order (the engine may hold them in another order).
+// Particle data in id order (the engine may hold them in another order), with what a
+// viewer colours by (docs/output.md, "/snapshots").
 void write_snapshot(WriterProcess& writer, const System& system) {
   const ParticleArrays& p = system.particles();
   std::vector<Vec3> x(p.size()), v(p.size());
-  std::vector<std::int32_t> type(p.size());
+  std::vector<std::int32_t> type(p.size()), bond_count(p.size(), 0);
+  std::vector<double> diameter(p.size()), kinetic_energy(p.size());
   for (std::size_t i = 0; i < p.size(); ++i) {
     x[p.id[i]] = p.position[i];
     v[p.id[i]] = p.velocity[i];
     type[p.id[i]] = static_cast<std::int32_t>(p.material[i]);
+    diameter[p.id[i]] = 2.0 * p.radius[i];
+    // NaN for a prescribed particle (infinite mass): its energy is not defined, and NaN is
+    // what a viewer leaves out of a colour range (inf would stretch it).
+    kinetic_energy[p.id[i]] = p.inverse_mass[i] > 0.0 ? 0.5 * norm_squared(p.velocity[i]) / p.inverse_mass[i]
+                                                      : std::numeric_limits<double>::quiet_NaN();
   }
-  writer.write_snapshot(system.time(), x, v, type);
+  std::vector<std::array<std::uint32_t, 2>> bonds;
+  if (const graph::BondNetwork* network = system.bonds()) {
+    for (const auto& b : network->current_bonds()) {  // sorted, i < j
+      bonds.push_back({b.i, b.j});
+      ++bond_count[b.i];
+      ++bond_count[b.j];
+    }
+  }
+  writer.write_snapshot(system.time(), x, v, type, {diameter, kinetic_energy, bond_count, bonds});
 }
 
 // SIGINT / SIGTERM: the first one asks the run loop to stop at its next sample with a

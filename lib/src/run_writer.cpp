@@ -490,6 +490,37 @@ StateRecord read_record(hid_t group, const std::string& path, const std::string&
   return r;
 }
 
+void check_snapshot_extras(const SnapshotExtras& e, std::size_t n) {
+  if (e.diameter_m.size() != n || e.kinetic_energy_j.size() != n || e.bond_count.size() != n)
+    throw std::invalid_argument("RunWriter: write_snapshot needs " + std::to_string(n) +
+                                " diameters, kinetic energies and bond counts, got " +
+                                std::to_string(e.diameter_m.size()) + ", " + std::to_string(e.kinetic_energy_j.size()) +
+                                ", " + std::to_string(e.bond_count.size()));
+  for (const auto& [i, j] : e.bonds)
+    if (i >= n || j >= n)
+      throw std::invalid_argument("RunWriter: write_snapshot: bond (" + std::to_string(i) + ", " + std::to_string(j) +
+                                  ") names a particle >= N = " + std::to_string(n));
+}
+
+// The snapshot's datasets beyond the state (docs/output.md, "/snapshots").
+void write_snapshot_extras(hid_t group, const SnapshotExtras& e, std::size_t n, const std::string& path,
+                           const std::string& where) {
+  const std::array<hsize_t, 1> dims1 = {n};
+  std::vector<std::uint32_t> ids(n);
+  for (std::size_t k = 0; k < n; ++k) ids[k] = static_cast<std::uint32_t>(k);
+  write_fixed(group, "id", H5T_STD_U32LE, H5T_NATIVE_UINT32, dims1, ids.data(), "1",
+              "particle id of each row (0 .. N-1): the vertex list of the XDMF sidecar", path, where);
+  write_fixed(group, "diameter", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, dims1, e.diameter_m.data(), "m",
+              "particle diameter in id order", path, where);
+  write_fixed(group, "kinetic_energy", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, dims1, e.kinetic_energy_j.data(), "J",
+              "translational kinetic energy m v^2 / 2 of each particle in id order", path, where);
+  write_fixed(group, "bond_count", H5T_STD_I32LE, H5T_NATIVE_INT32, dims1, e.bond_count.data(), "1",
+              "JKR bonds each particle holds (0 for bed particles) in id order", path, where);
+  const std::array<hsize_t, 2> dims_bonds = {e.bonds.size(), 2};
+  write_fixed(group, "bonds", H5T_STD_U32LE, H5T_NATIVE_UINT32, dims_bonds, e.bonds.data(), "1",
+              "the JKR bonds at the snapshot: particle id pairs (i, j), i < j", path, where);
+}
+
 }  // namespace
 
 struct RunWriter::Impl {
@@ -804,6 +835,17 @@ void RunWriter::append_events(std::span<const graph::BondEvent> events) {
 void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m,
                                std::span<const Vec3> velocity_m_per_s,
                                std::span<const std::int32_t> type) {
+  write_snapshot_with(t_s, position_m, velocity_m_per_s, type, nullptr);
+}
+
+void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
+                               std::span<const std::int32_t> type, const SnapshotExtras& extras) {
+  write_snapshot_with(t_s, position_m, velocity_m_per_s, type, &extras);
+}
+
+void RunWriter::write_snapshot_with(double t_s, std::span<const Vec3> position_m,
+                                    std::span<const Vec3> velocity_m_per_s,
+                                    std::span<const std::int32_t> type, const SnapshotExtras* extras) {
   Impl& w = *impl_;
   w.require_open("write_snapshot");
   const std::size_t n = position_m.size();
@@ -813,7 +855,12 @@ void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m,
         " entries each, got position " + std::to_string(n) + ", velocity " +
         std::to_string(velocity_m_per_s.size()) + ", type " + std::to_string(type.size()));
   }
-  w.require_space(w.pending_bytes() + n * (6 * sizeof(double) + sizeof(std::int32_t)) + 65536, "a snapshot");
+  if (extras) check_snapshot_extras(*extras, n);
+  const std::uint64_t extra_bytes = extras ? n * (2 * sizeof(double) + 2 * sizeof(std::int32_t)) +
+                                                 extras->bonds.size() * 2 * sizeof(std::uint32_t)
+                                           : 0;
+  w.require_space(w.pending_bytes() + n * (6 * sizeof(double) + sizeof(std::int32_t)) + extra_bytes + 65536,
+                  "a snapshot");
   // Everything appended before the snapshot goes to the file first, so that the file
   // reflects the calls in order.
   w.write_pending();
@@ -850,6 +897,7 @@ void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m,
   const std::array<hsize_t, 1> dims1 = {n};
   write_fixed(group.get(), "type", H5T_STD_I32LE, H5T_NATIVE_INT32, dims1, type.data(), "1",
               "material index of each particle in id order", w.path, where);
+  if (extras) write_snapshot_extras(group.get(), *extras, n, w.path, where);
   check(group.reset(), w.path, "H5Gclose(" + where + ")");
   ++w.snapshot_count;
   w.flush_file();
@@ -991,7 +1039,8 @@ void verify_run_file(const std::string& path) {
   read_run_file(path);  // the root attributes, /series/t, the latest checkpoint, /events
   Hid file = make(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, path, "H5Fopen (read)");
   // Reads every dataset of a group whole; returns the common first dimension (or throws).
-  auto read_group = [&](hid_t group, const std::string& where, bool same_length) {
+  // `own_length`: a dataset exempt from the common length (a snapshot's bonds, M rows).
+  auto read_group = [&](hid_t group, const std::string& where, bool same_length, const char* own_length = "") {
     std::optional<hsize_t> length;
     for (const std::string& name : link_names(group, path, where)) {
       const std::string what = where + name;
@@ -1000,9 +1049,11 @@ void verify_run_file(const std::string& path) {
       const hssize_t elements = H5Sget_simple_extent_npoints(space.get());
       if (elements < 0) fail(path, "H5Sget_simple_extent_npoints(" + what + ")");
       const hsize_t n = dataset_length(ds.get(), path, what);
-      if (same_length && length && n != *length)
-        throw std::runtime_error(path + ": the datasets of " + where + " differ in length");
-      length = n;
+      if (name != own_length) {
+        if (same_length && length && n != *length)
+          throw std::runtime_error(path + ": the datasets of " + where + " differ in length");
+        length = n;
+      }
       Hid type = make(H5Dget_type(ds.get()), H5Tclose, path, "H5Dget_type(" + what + ")");
       Hid native = make(H5Tget_native_type(type.get(), H5T_DIR_ASCEND), H5Tclose, path, "H5Tget_native_type");
       std::vector<unsigned char> bytes(static_cast<std::size_t>(elements) * H5Tget_size(native.get()));
@@ -1020,7 +1071,7 @@ void verify_run_file(const std::string& path) {
       const std::string where = "/snapshots/" + name + "/";
       Hid s = make(H5Gopen2(snapshots.get(), name.c_str(), H5P_DEFAULT), H5Gclose, path, "H5Gopen2(" + where + ")");
       read_scalar_attribute<double>(s.get(), "t", H5T_NATIVE_DOUBLE, path, where + "@");
-      read_group(s.get(), where, true);
+      read_group(s.get(), where, true, "bonds");
     }
   }
 }

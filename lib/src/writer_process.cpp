@@ -8,17 +8,21 @@
 // the simulation's death is discarded whole.
 #include "dem/io/writer_process.hpp"
 
+#include "dem/io/xdmf.hpp"
+
 #include <poll.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <type_traits>
 #include <utility>
 
@@ -218,6 +222,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
   // must not stop it (`stty tostop`).
   for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGPIPE, SIGXFSZ, SIGTTOU}) std::signal(sig, SIG_IGN);
   std::unique_ptr<RunWriter> writer;
+  std::optional<XdmfSidecar> sidecar;  // RUN.xdmf, rewritten after each snapshot
   std::string path;
   std::string error;  // set once a call failed: then the writer only answers
   bool out_of_space = false;
@@ -279,6 +284,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           m.dt_s = in.get<double>();
           auto columns = get_columns(in);
           writer = std::make_unique<RunWriter>(path, m, std::move(columns));
+          sidecar.emplace(path, m.n_particles);
           send_done();
           break;
         }
@@ -290,7 +296,11 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           at.events = in.get<std::uint64_t>();
           at.snapshots = in.get<std::uint64_t>();
           if (in.get<std::uint8_t>() != 0) at.scene_toml = in.get_string();
+          // The snapshots the resumed run keeps, listed before the file is reopened for writing.
+          const SnapshotIndex kept = SnapshotFile(path).index(at.snapshots);
           writer = std::make_unique<RunWriter>(path, std::move(columns), at);
+          sidecar.emplace(path, kept);
+          sidecar->write();
           send_done();
           break;
         }
@@ -318,7 +328,14 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           const auto x = in.get_array<Vec3>();
           const auto v = in.get_array<Vec3>();
           const auto material = in.get_array<std::int32_t>();
-          writer->write_snapshot(t, x, v, material);
+          const auto diameter = in.get_array<double>();
+          const auto kinetic_energy = in.get_array<double>();
+          const auto bond_count = in.get_array<std::int32_t>();
+          const auto bonds = in.get_array<std::array<std::uint32_t, 2>>();
+          writer->write_snapshot(t, x, v, material, {diameter, kinetic_energy, bond_count, bonds});
+          char name[32];
+          std::snprintf(name, sizeof name, "%06zu", sidecar->snapshot_count());  // RunWriter's naming
+          sidecar->add({name, t, true, bonds.size()});
           break;
         }
         case msg::attribute: {
@@ -538,12 +555,16 @@ void WriterProcess::append_events(std::span<const graph::BondEvent> events) {
 }
 
 void WriterProcess::write_snapshot(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
-                                   std::span<const std::int32_t> type) {
+                                   std::span<const std::int32_t> type, const SnapshotExtras& extras) {
   Out out(msg::snapshot);
   out.put(t_s);
   out.put_array(position_m);
   out.put_array(velocity_m_per_s);
   out.put_array(type);
+  out.put_array(extras.diameter_m);
+  out.put_array(extras.kinetic_energy_j);
+  out.put_array(extras.bond_count);
+  out.put_array(extras.bonds);
   send(out.take());
 }
 

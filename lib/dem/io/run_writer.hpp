@@ -13,6 +13,7 @@
 // otherwise throws OutOfSpaceError without touching the file, which then stays exactly as
 // of its last flush. HDF5 1.10 cannot be trusted to leave a consistent file when a write
 // fails midway (measured: an unreadable file after ENOSPC inside H5Fflush).
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -62,6 +63,15 @@ struct ResumePoint {
   std::optional<std::string> scene_toml;  // replaces the scene attribute (an extended run)
 };
 
+// The per-particle data of a snapshot beyond the state (docs/output.md, "/snapshots"): what
+// a viewer colours by. Rows in id order, N each; `bonds` holds the M bonded pairs (i < j).
+struct SnapshotExtras {
+  std::span<const double> diameter_m;
+  std::span<const double> kinetic_energy_j;
+  std::span<const std::int32_t> bond_count;
+  std::span<const std::array<std::uint32_t, 2>> bonds;
+};
+
 // What --resume needs from a file.
 struct RunFile {
   std::string scene_toml;
@@ -107,6 +117,11 @@ class RunWriter {
   // N must equal RunMetadata::n_particles (otherwise std::invalid_argument). Flushes.
   void write_snapshot(double t_s, std::span<const Vec3> position_m,
                       std::span<const Vec3> velocity_m_per_s, std::span<const std::int32_t> type);
+  // The same plus id (0 .. N-1, the XDMF sidecar's vertex list), diameter, kinetic_energy,
+  // bond_count (N each) and bonds (M x 2); what `dem run` writes. A bond naming a particle
+  // >= N is refused (std::invalid_argument).
+  void write_snapshot(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
+                      std::span<const std::int32_t> type, const SnapshotExtras& extras);
   // Extra root attribute (double); replaces one of the same name. The layout's own root
   // attributes (scene, version, n_particles, ..., complete) are refused. Flushes.
   void set_attribute(const std::string& name, double value);
@@ -123,6 +138,8 @@ class RunWriter {
   std::size_t event_count() const;
 
  private:
+  void write_snapshot_with(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
+                           std::span<const std::int32_t> type, const SnapshotExtras* extras);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -53,11 +53,13 @@ class WriterProcess {
   WriterProcess(const WriterProcess&) = delete;
   WriterProcess& operator=(const WriterProcess&) = delete;
 
-  // As RunWriter's, sent to the writer (append_sample flushes there).
+  // As RunWriter's, sent to the writer (append_sample flushes there). After a snapshot is
+  // flushed the writer rewrites the XDMF sidecar RUN.xdmf (dem/io/xdmf.hpp); at create it
+  // removes a stale one, at resume it rewrites it from the snapshots kept.
   void append_sample(std::span<const double> values);
   void append_events(std::span<const graph::BondEvent> events);
   void write_snapshot(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
-                      std::span<const std::int32_t> type);
+                      std::span<const std::int32_t> type, const SnapshotExtras& extras);
   void set_attribute(const std::string& name, double value);
   void write_checkpoint(const Checkpoint& checkpoint);
 
