@@ -62,4 +62,13 @@ struct BreakageStudyRequest {
 };
 int breakage_study_command(const BreakageStudyRequest& request);
 
+// `dem export RUN.h5 --format F [--every K] [--out FILE]` (docs/visualisation.md).
+struct ExportRequest {
+  std::string input_path;   // the run file
+  std::string format;       // extxyz, lammps-dump or xdmf
+  long long every = 1;      // every K-th snapshot, from the first
+  std::string output_path;  // empty: RUN.xyz, RUN.lammpstrj or RUN.xdmf beside the run file
+};
+int export_command(const ExportRequest& request);
+
 }  // namespace dem

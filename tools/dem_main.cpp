@@ -1,4 +1,4 @@
-// The `dem` program: dem run | dem bench. See docs/ and `dem --help`.
+// The `dem` program: dem run | bench | study | export. See docs/ and `dem --help`.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <string>
@@ -77,6 +77,16 @@ int main(int argc, char** argv) {
   breakage_cmd->add_option("--report", breakage.report_script, "Report script (empty: no report)")->capture_default_str();
   breakage_cmd->add_option("--jobs,-j", breakage.jobs, "Runs at once, one thread each")->capture_default_str()->check(CLI::Range(1u, 1024u));
 
+  dem::ExportRequest export_request;
+  CLI::App* export_cmd = app.add_subcommand(
+      "export", "A run's snapshots for OVITO, VMD, ase, LAMMPS (extxyz, lammps-dump) or ParaView (xdmf) "
+                "(docs/visualisation.md)");
+  export_cmd->add_option("run", export_request.input_path, "The run file (HDF5, with snapshots)")->required();
+  export_cmd->add_option("--format", export_request.format, "extxyz, lammps-dump or xdmf")->required();
+  export_cmd->add_option("--every", export_request.every, "Every K-th snapshot, from the first")->capture_default_str();
+  export_cmd->add_option("--out", export_request.output_path,
+                         "Output file (default: RUN.xyz, RUN.lammpstrj or RUN.xdmf beside the run file)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -97,6 +107,7 @@ int main(int argc, char** argv) {
     return dem::breakage_study_command(breakage);
   }
   if (*study_cmd) return dem::study_command(study);
+  if (*export_cmd) return dem::export_command(export_request);
   bench.large_bed = !small_only;
   return dem::bench_command(bench);
 }
