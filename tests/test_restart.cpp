@@ -611,11 +611,13 @@ TEST_CASE("a write that fails inside HDF5 leaves either a whole file or none und
                                                            << " read back whole");
 }
 
-// Issue 4, point 3: a really full file system, a 1 MB tmpfs (needs root; skipped otherwise).
-TEST_CASE("dem run on a full 1 MB tmpfs: exit status 1, a message, an incomplete file that resumes once there is room") {
+// Issue 4, point 3: a really full file system, a 1.1 MB tmpfs (needs root; skipped otherwise).
+TEST_CASE("dem run on a full 1.1 MB tmpfs: exit status 1, a message, an incomplete file that resumes once there is room") {
   const fs::path dir = scratch_dir() / "tmpfs";
   fs::create_directories(dir);
-  if (::geteuid() != 0 || ::mount("tmpfs", dir.c_str(), "tmpfs", 0, "size=1m") != 0) {
+  // 1100 kB: the first checkpoint fits beside the first snapshot (with its per-particle
+  // extras and the XDMF sidecar, issue 9), the second snapshot does not.
+  if (::geteuid() != 0 || ::mount("tmpfs", dir.c_str(), "tmpfs", 0, "size=1100k") != 0) {
     MESSAGE("skipped: cannot mount a tmpfs here (" << std::strerror(errno) << "); the RLIMIT_FSIZE test covers it");
     return;
   }
@@ -642,7 +644,7 @@ TEST_CASE("dem run on a full 1 MB tmpfs: exit status 1, a message, an incomplete
   CAPTURE(r.output);
   REQUIRE(r.status() == 0);
   check_identical(reference, read_content(out));
-  MESSAGE("1 MB tmpfs: stopped with " << c.series_lengths.front() << " of " << reference.series_lengths.front()
+  MESSAGE("1.1 MB tmpfs: stopped with " << c.series_lengths.front() << " of " << reference.series_lengths.front()
                                       << " samples and " << c.snapshots << " of " << reference.snapshots
                                       << " snapshots; resumed on 64 MB: identical");
 }

@@ -8,6 +8,8 @@
 //   readers show another step's bonds).
 #include "dem/io/xdmf.hpp"
 
+#include "dem/io/run_writer.hpp"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -107,13 +109,16 @@ std::string xdmf_path_for(const std::string& h5_path) {
 
 void write_file_atomically(const std::string& path, const std::string& text) {
   const std::string temporary = path + ".tmp";
+  // A full disk is reported as such (OutOfSpaceError): the run file stays resumable.
   auto fail = [&](const char* what) {
-    const std::string reason = std::strerror(errno);
+    const int error = errno;
     ::unlink(temporary.c_str());
-    throw std::runtime_error("cannot write " + path + ": " + what + ": " + reason);
+    const std::string message = "cannot write " + path + ": " + what + ": " + std::strerror(error);
+    if (error == ENOSPC || error == EDQUOT || error == EFBIG) throw OutOfSpaceError(message);
+    throw std::runtime_error(message);
   };
   const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+  if (fd < 0) fail("open");
   std::size_t done = 0;
   while (done < text.size()) {
     const ssize_t n = ::write(fd, text.data() + done, text.size() - done);

@@ -21,7 +21,8 @@ std::string xdmf_path_for(const std::string& h5_path);
 
 // Writes `text` to `path` through a temporary file in the same folder, synced and then
 // renamed over `path`: a reader sees the old file or the new one, never half of one.
-// Throws std::runtime_error naming the path and the system's reason.
+// Throws std::runtime_error naming the path and the system's reason (OutOfSpaceError for a
+// full disk or a file size limit).
 void write_file_atomically(const std::string& path, const std::string& text);
 
 }  // namespace dem
