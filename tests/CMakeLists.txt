@@ -132,3 +132,52 @@ add_test(NAME scene_paper_no_cohesion_run
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: visualisation (XDMF sidecar for ParaView, dem export for OVITO/VMD/ase/LAMMPS) ---
+# ParaView's pvpython (Debian python3-paraview), LAMMPS (lammps) and ase (python3-ase) read
+# what dem writes: real readers, no imitation of them.
+find_program(DEM_PVPYTHON pvpython)
+find_program(DEM_LMP lmp)
+execute_process(COMMAND ${DEM_PYTHON} -c "import ase.io" RESULT_VARIABLE DEM_PYTHON_ASE OUTPUT_QUIET ERROR_QUIET)
+if(NOT DEM_PVPYTHON OR NOT DEM_LMP OR NOT DEM_PYTHON_ASE EQUAL 0)
+  message(FATAL_ERROR "the visualisation tests need pvpython (Debian python3-paraview), lmp (lammps) and "
+                      "ase for ${DEM_PYTHON} (python3-ase): tools/setup.sh installs them")
+endif()
+set(DEM_VIZ_DIR ${CMAKE_CURRENT_BINARY_DIR}/visualisation)
+set(DEM_VIZ_ENV "DEM_EXE=$<TARGET_FILE:dem>;DEM_PVPYTHON=${DEM_PVPYTHON};DEM_LMP=${DEM_LMP}")
+add_test(NAME viz_folder COMMAND ${CMAKE_COMMAND} -E make_directory ${DEM_VIZ_DIR})
+set_tests_properties(viz_folder PROPERTIES FIXTURES_SETUP viz_folder)
+# The paper's scene for 0.02 periods with a snapshot at each of its 5 samples (the first
+# shock breaks bonds: 60 at t = 0, 24 at the end), and the bed without cohesion (no bonds:
+# every step's bond grid is empty).
+add_test(NAME viz_paper_run
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.02
+                 --set output.series_interval=5e-5 --set output.snapshot_interval=5e-5 --quiet
+                 --out ${DEM_VIZ_DIR}/paper.h5)
+add_test(NAME viz_no_bonds_run
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper_no_cohesion.toml --set run.periods=0.01
+                 --set output.series_interval=5e-5 --set output.snapshot_interval=5e-5 --quiet
+                 --out ${DEM_VIZ_DIR}/no_bonds.h5)
+set_tests_properties(viz_paper_run PROPERTIES FIXTURES_SETUP viz_paper FIXTURES_REQUIRED viz_folder)
+set_tests_properties(viz_no_bonds_run PROPERTIES FIXTURES_SETUP viz_no_bonds FIXTURES_REQUIRED viz_folder)
+add_test(NAME viz_xdmf_paraview
+         COMMAND ${DEM_PVPYTHON} --force-offscreen-rendering ${CMAKE_CURRENT_SOURCE_DIR}/pv_check_xdmf.py
+                 ${DEM_VIZ_DIR}/paper.xdmf --snapshots 5)
+add_test(NAME viz_xdmf_paraview_no_bonds
+         COMMAND ${DEM_PVPYTHON} --force-offscreen-rendering ${CMAKE_CURRENT_SOURCE_DIR}/pv_check_xdmf.py
+                 ${DEM_VIZ_DIR}/no_bonds.xdmf --snapshots 3)
+set_tests_properties(viz_xdmf_paraview_no_bonds PROPERTIES FIXTURES_REQUIRED viz_no_bonds)
+foreach(check extxyz lammps xdmf bad-input)
+  add_test(NAME viz_export_${check}
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py ${check} ${DEM_VIZ_DIR}/paper.h5
+                   ${DEM_VIZ_DIR}/export_${check})
+  set_tests_properties(viz_export_${check} PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}")
+  list(APPEND DEM_VIZ_PAPER_TESTS viz_export_${check})
+endforeach()
+set_tests_properties(viz_xdmf_paraview ${DEM_VIZ_PAPER_TESTS} PROPERTIES FIXTURES_REQUIRED viz_paper)
+# A run killed with kill -9 after 8 snapshots: its sidecar opens with the snapshots flushed;
+# resumed, with all 41.
+add_test(NAME viz_killed_and_resumed
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py killed
+                 ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${DEM_VIZ_DIR}/killed)
+set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}")

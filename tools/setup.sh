@@ -6,6 +6,7 @@ DEM_PACKAGES=(
   libboost-graph-dev libeigen3-dev libsundials-dev libhdf5-dev hdf5-tools
   doctest-dev libtoml11-dev libcli11-dev libfmt-dev
   python3 python3-numpy python3-h5py python3-matplotlib
+  python3-paraview paraview lammps python3-ase
 )
 # Only for the fuzz build (tools/fuzz.sh): clang and its libFuzzer and sanitizer runtimes.
 DEM_FUZZ_PACKAGES=(clang libclang-rt-14-dev)
