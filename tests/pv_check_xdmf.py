@@ -9,7 +9,7 @@ it checks, for every time step:
   the step times are the snapshots' t (exact: the sidecar writes them with 17 digits);
 - the particle block has N points and N vertex cells, positions equal to the file's
   (exact: ParaView reads the same doubles) and the point arrays velocity, type, diameter,
-  kinetic_energy and bond_count, equal to the file's datasets;
+  kinetic_energy and bond_count, equal to the file's datasets (in the bond block too);
 - the bond block has as many line cells as /series/bond_count says at the snapshot's time
   (the run's own count, from its bond network at that sample), each cell joining the two
   particles of a row of the snapshot's bonds dataset.
@@ -76,12 +76,13 @@ def check_reader(name, reader, run, snapshots):
         position = vtk_to_numpy(particles.GetPoints().GetData())
         if not np.array_equal(position, snap["position"][:]):
             fail(f"{name}: t = {t}: positions differ from {group}/position")
-        for a in ARRAYS:
-            array = particles.GetPointData().GetArray(a)
-            if array is None:
-                fail(f"{name}: t = {t}: no point array {a}")
-            if not np.array_equal(vtk_to_numpy(array), snap[a][:], equal_nan=a == "kinetic_energy"):
-                fail(f"{name}: t = {t}: point array {a} differs from {group}/{a}")
+        for block, grid in [("particle", particles), ("bond", bonds)]:
+            for a in ARRAYS:
+                array = grid.GetPointData().GetArray(a)
+                if array is None:
+                    fail(f"{name}: t = {t}: no point array {a} in the {block} block")
+                if not np.array_equal(vtk_to_numpy(array), snap[a][:], equal_nan=a == "kinetic_energy"):
+                    fail(f"{name}: t = {t}: {block} block's point array {a} differs from {group}/{a}")
         rows = snap["bonds"][:]
         sample = np.flatnonzero(series_t == snap.attrs["t"])
         if len(sample) != 1:

@@ -64,14 +64,16 @@ std::string step_text(const std::string& file, std::uint64_t n, const SnapshotEn
                         n, data_item(nn, "UInt", 4, at + "id"));
   else
     text += fmt::format("        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{}\" NodesPerElement=\"1\"/>\n", n);
-  text += geometry;
-  text += attribute("velocity", "Vector", data_item(nn + " 3", "Float", 8, at + "velocity"));
-  text += attribute("type", "Scalar", data_item(nn, "Int", 4, at + "type"));
+  // The bond grid carries the same point arrays (the same datasets): a filter on them, such
+  // as a threshold on type, then selects particles and bonds alike.
+  std::string attributes = attribute("velocity", "Vector", data_item(nn + " 3", "Float", 8, at + "velocity"));
+  attributes += attribute("type", "Scalar", data_item(nn, "Int", 4, at + "type"));
   if (s.full) {
-    text += attribute("diameter", "Scalar", data_item(nn, "Float", 8, at + "diameter"));
-    text += attribute("kinetic_energy", "Scalar", data_item(nn, "Float", 8, at + "kinetic_energy"));
-    text += attribute("bond_count", "Scalar", data_item(nn, "Int", 4, at + "bond_count"));
+    attributes += attribute("diameter", "Scalar", data_item(nn, "Float", 8, at + "diameter"));
+    attributes += attribute("kinetic_energy", "Scalar", data_item(nn, "Float", 8, at + "kinetic_energy"));
+    attributes += attribute("bond_count", "Scalar", data_item(nn, "Int", 4, at + "bond_count"));
   }
+  text += geometry + attributes;
   text += "      </Grid>\n";
   if (s.full) {
     text += "      <Grid Name=\"bonds\" GridType=\"Uniform\">\n";
@@ -81,7 +83,7 @@ std::string step_text(const std::string& file, std::uint64_t n, const SnapshotEn
                           s.bond_rows, data_item(fmt::format("{} 2", s.bond_rows), "UInt", 4, at + "bonds"));
     else
       text += "        <Topology TopologyType=\"Polyline\" NumberOfElements=\"0\" NodesPerElement=\"2\"/>\n";
-    text += geometry;
+    text += geometry + attributes;
     text += "      </Grid>\n";
   }
   text += "    </Grid>\n";
