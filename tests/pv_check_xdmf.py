@@ -12,7 +12,8 @@ it checks, for every time step:
   kinetic_energy and bond_count, equal to the file's datasets (in the bond block too);
 - the bond block has as many line cells as /series/bond_count says at the snapshot's time
   (the run's own count, from its bond network at that sample), each cell joining the two
-  particles of a row of the snapshot's bonds dataset.
+  particles of a row of the snapshot's bonds dataset, and those rows are the bond network
+  that /events replayed up to the snapshot's time gives.
 Exit status 0 if all hold, 1 otherwise (the first failure is printed).
 """
 import os
@@ -58,6 +59,8 @@ def check_reader(name, reader, run, snapshots):
     series_t = run["series/t"][:]
     series_bonds = run["series/bond_count"][:] if "bond_count" in run["series"] else None
     n = int(run.attrs["n_particles"])
+    events_t = run["events/t"][:]
+    events = np.array([run["events/i"][:], run["events/j"][:], run["events/kind"][:]])
     for t, (group, snap) in zip(times, snapshots):
         if t != snap.attrs["t"]:
             fail(f"{name}: time step {t!r} for snapshot {group} at t = {snap.attrs['t']!r}")
@@ -91,6 +94,12 @@ def check_reader(name, reader, run, snapshots):
         if bonds.GetNumberOfCells() != expected or len(rows) != expected:
             fail(f"{name}: t = {t}: {bonds.GetNumberOfCells()} bond lines and {len(rows)} rows in {group}/bonds, "
                  f"/series/bond_count says {expected}")
+        # The network replayed from /events up to the snapshot: the same pairs as the rows.
+        replayed = set()
+        for i, j, kind in zip(*events[:, events_t <= snap.attrs["t"]]):
+            (replayed.add if kind == 0 else replayed.discard)((int(i), int(j)))
+        if replayed != {(int(i), int(j)) for i, j in rows}:
+            fail(f"{name}: t = {t}: {group}/bonds is not the network /events gives at that time")
         if expected > 0:
             two_points = all(bonds.GetCell(c).GetNumberOfPoints() == 2 for c in range(expected))
             if not np.isin(cells_of(bonds), [VTK_LINE, VTK_POLY_LINE]).all() or not two_points:
