@@ -143,6 +143,8 @@ if(NOT DEM_PVPYTHON OR NOT DEM_LMP OR NOT DEM_PYTHON_ASE EQUAL 0)
   message(FATAL_ERROR "the visualisation tests need pvpython (Debian python3-paraview), lmp (lammps) and "
                       "ase for ${DEM_PYTHON} (python3-ase): tools/setup.sh installs them")
 endif()
+# The snapshot extras, the XDMF text and the sidecar's files, in-process.
+dem_add_test(test_snapshot_extras test_main.cpp test_snapshot_extras.cpp)
 set(DEM_VIZ_DIR ${CMAKE_CURRENT_BINARY_DIR}/visualisation)
 set(DEM_VIZ_ENV "DEM_EXE=$<TARGET_FILE:dem>;DEM_PVPYTHON=${DEM_PVPYTHON};DEM_LMP=${DEM_LMP}")
 add_test(NAME viz_folder COMMAND ${CMAKE_COMMAND} -E make_directory ${DEM_VIZ_DIR})
