@@ -132,7 +132,8 @@ def check_xdmf_elsewhere(h5, out):
     pv_check(xdmf, "--snapshots", str(len(snapshots_of(h5))))
     # The pair moved together still opens (relative reference).
     moved = os.path.join(out, "moved")
-    shutil.rmtree(moved, ignore_errors=True)
+    for folder in (moved, moved + "_again"):  # an earlier run's (move would go inside it)
+        shutil.rmtree(folder, ignore_errors=True)
     os.makedirs(moved)
     shutil.copy(h5, os.path.join(moved, "run.h5"))
     run([DEM, "export", os.path.join(moved, "run.h5"), "--format", "xdmf"])

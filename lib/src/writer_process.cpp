@@ -8,8 +8,6 @@
 // the simulation's death is discarded whole.
 #include "dem/io/writer_process.hpp"
 
-#include "dem/io/xdmf.hpp"
-
 #include <poll.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -25,6 +23,8 @@
 #include <optional>
 #include <type_traits>
 #include <utility>
+
+#include "dem/io/xdmf.hpp"
 
 namespace dem {
 
