@@ -147,8 +147,11 @@ endif()
 dem_add_test(test_snapshot_extras test_main.cpp test_snapshot_extras.cpp)
 set(DEM_VIZ_DIR ${CMAKE_CURRENT_BINARY_DIR}/visualisation)
 set(DEM_VIZ_ENV "DEM_EXE=$<TARGET_FILE:dem>;DEM_PVPYTHON=${DEM_PVPYTHON};DEM_LMP=${DEM_LMP}")
+# Each ctest run starts from an empty folder: no run file of an earlier run is written over.
+add_test(NAME viz_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_VIZ_DIR})
 add_test(NAME viz_folder COMMAND ${CMAKE_COMMAND} -E make_directory ${DEM_VIZ_DIR})
-set_tests_properties(viz_folder PROPERTIES FIXTURES_SETUP viz_folder)
+set_tests_properties(viz_clean PROPERTIES FIXTURES_SETUP viz_clean)
+set_tests_properties(viz_folder PROPERTIES FIXTURES_SETUP viz_folder FIXTURES_REQUIRED viz_clean)
 # The paper's scene for 0.02 periods with a snapshot at each of its 5 samples (the first
 # shock breaks bonds: 60 at t = 0, 24 at the end), and the bed without cohesion (no bonds:
 # every step's bond grid is empty).
@@ -182,4 +185,4 @@ set_tests_properties(viz_xdmf_paraview ${DEM_VIZ_PAPER_TESTS} PROPERTIES FIXTURE
 add_test(NAME viz_killed_and_resumed
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py killed
                  ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${DEM_VIZ_DIR}/killed)
-set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}")
+set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}" FIXTURES_REQUIRED viz_folder)

@@ -195,6 +195,9 @@ def check_killed(scene, out):
 
 def check_bad_input(h5, out):
     empty = os.path.join(out, "no_snapshots.h5")
+    for p in (empty, os.path.join(out, "no_snapshots.xdmf")):
+        if os.path.exists(p):
+            os.remove(p)
     run([DEM, "run", os.path.join(HERE, "..", "data", "scenes", "binary_collision.toml"), "--quiet", "--out", empty])
     if os.path.exists(os.path.join(out, "no_snapshots.xdmf")):
         fail("a run without snapshots wrote a sidecar")
