@@ -250,3 +250,19 @@ add_test(NAME viz_killed_and_resumed
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py killed
                  ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${DEM_VIZ_DIR}/killed)
 set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}" FIXTURES_REQUIRED viz_folder)
+
+# --- issue 9: every item of its "Why" list, and the tutorial ---
+# One check per surprise a new user met (tests/check_user_surprises.py: each fails with the dem
+# of before the issue, passes after); docs/tutorial.md's commands, in order (tools/run_tutorial.py).
+# Release only: both time real runs of the paper's scene (a kill -9 after 5 s of wall time, a
+# 0.3-period run), 10-20 times slower under the sanitizers, and check no memory behaviour the
+# other tests do not.
+if(NOT DEM_SANITIZE)
+  add_test(NAME user_surprises
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_user_surprises.py $<TARGET_FILE:dem>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/user_surprises)
+  add_test(NAME tutorial
+           COMMAND ${DEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/run_tutorial.py --dem $<TARGET_FILE:dem>
+                   --work ${CMAKE_CURRENT_BINARY_DIR}/tutorial)
+  set_tests_properties(user_surprises tutorial PROPERTIES ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+endif()
