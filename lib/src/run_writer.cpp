@@ -192,14 +192,23 @@ void write_units(hid_t obj, const std::string& units, const std::string& descrip
   write_string_attribute(obj, "description", description, path, where);
 }
 
+// The creation properties of a chunked dataset: the chunk shape and, with `checksums`, the
+// Fletcher32 filter (4 bytes per chunk; a chunk that no longer matches fails to read).
+Hid chunked_properties(std::span<const hsize_t> chunk, bool checksums, const std::string& path,
+                       const std::string& what) {
+  Hid dcpl = make(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, path, "H5Pcreate(dataset create)");
+  check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), path, "H5Pset_chunk(" + what + ")");
+  if (checksums) check(H5Pset_fletcher32(dcpl.get()), path, "H5Pset_fletcher32(" + what + ")");
+  return dcpl;
+}
+
 // An empty, extendible, chunked 1-D dataset.
-Hid create_extendible(hid_t group, const std::string& name, hid_t file_type, hsize_t chunk,
+Hid create_extendible(hid_t group, const std::string& name, hid_t file_type, hsize_t chunk, bool checksums,
                       const std::string& path, const std::string& where) {
   const hsize_t dims = 0;
   const hsize_t maxdims = H5S_UNLIMITED;
   Hid space = make(H5Screate_simple(1, &dims, &maxdims), H5Sclose, path, "H5Screate_simple");
-  Hid dcpl = make(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, path, "H5Pcreate(dataset create)");
-  check(H5Pset_chunk(dcpl.get(), 1, &chunk), path, "H5Pset_chunk(" + where + name + ")");
+  Hid dcpl = chunked_properties(std::span(&chunk, 1), checksums, path, where + name);
   return make(H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(),
                          H5P_DEFAULT),
               H5Dclose, path, "H5Dcreate2(" + where + name + ")");
@@ -218,18 +227,34 @@ void append_1d(hid_t ds, hid_t mem_type, hsize_t offset, hsize_t count, const vo
         "H5Dwrite(" + what + ")");
 }
 
-// A fixed-size dataset of rank 1 or 2, written whole.
+// Chunks of a fixed-size dataset: whole rows, about kFixedChunkBytes each, the rows shared
+// out evenly so that the last chunk is not mostly padding (HDF5 stores every chunk whole).
+constexpr hsize_t kFixedChunkBytes = 64 * 1024;
+std::vector<hsize_t> fixed_chunk(std::span<const hsize_t> dims, std::size_t element_bytes) {
+  std::vector<hsize_t> chunk(dims.begin(), dims.end());
+  hsize_t row_bytes = element_bytes;
+  for (std::size_t k = 1; k < dims.size(); ++k) row_bytes *= dims[k];
+  const hsize_t chunks = std::max<hsize_t>(1, (dims[0] * row_bytes + kFixedChunkBytes - 1) / kFixedChunkBytes);
+  chunk[0] = (dims[0] + chunks - 1) / chunks;
+  return chunk;
+}
+
+// A fixed-size dataset of rank 1 or 2, written whole. Chunked (fixed_chunk) so that it can
+// carry checksums; an empty one has nothing to check and stays contiguous (a chunk cannot
+// be empty). `checksums`: WriterOptions::checksums.
 void write_fixed(hid_t group, const std::string& name, hid_t file_type, hid_t mem_type,
                  std::span<const hsize_t> dims, const void* data, const std::string& units,
                  const std::string& description, const std::string& path,
-                 const std::string& where) {
+                 const std::string& where, bool checksums = true) {
   Hid space = make(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr),
                    H5Sclose, path, "H5Screate_simple");
-  Hid ds = make(H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT,
-                           H5P_DEFAULT, H5P_DEFAULT),
-                H5Dclose, path, "H5Dcreate2(" + where + name + ")");
   hsize_t elements = 1;
   for (const hsize_t d : dims) elements *= d;
+  Hid dcpl;
+  if (elements > 0) dcpl = chunked_properties(fixed_chunk(dims, H5Tget_size(file_type)), checksums, path, where + name);
+  Hid ds = make(H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT,
+                           dcpl.valid() ? dcpl.get() : H5P_DEFAULT, H5P_DEFAULT),
+                H5Dclose, path, "H5Dcreate2(" + where + name + ")");
   if (elements > 0) {
     check(H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), path,
           "H5Dwrite(" + where + name + ")");
@@ -268,8 +293,8 @@ static_assert(sizeof(Vec3) == 3 * sizeof(double) && std::is_standard_layout_v<Ve
 // Dataset `name` in `group`, created chunked and extendible along its first dimension if it
 // does not exist, resized to rows x cols (cols = 1: a 1-D dataset), then written whole.
 void write_array(hid_t group, const std::string& name, hid_t file_type, hid_t mem_type, hsize_t rows, hsize_t cols,
-                 const void* data, const std::string& units, const std::string& description, const std::string& path,
-                 const std::string& where) {
+                 const void* data, const std::string& units, const std::string& description, bool checksums,
+                 const std::string& path, const std::string& where) {
   const int rank = cols > 1 ? 2 : 1;
   const std::array<hsize_t, 2> dims = {rows, cols};
   const htri_t exists = H5Lexists(group, name.c_str(), H5P_DEFAULT);
@@ -285,8 +310,7 @@ void write_array(hid_t group, const std::string& name, hid_t file_type, hid_t me
     const std::array<hsize_t, 2> maxdims = {H5S_UNLIMITED, cols};
     const std::array<hsize_t, 2> chunk = {std::clamp<hsize_t>(rows, 1, kCheckpointChunkRows), cols};
     Hid space = make(H5Screate_simple(rank, dims.data(), maxdims.data()), H5Sclose, path, "H5Screate_simple");
-    Hid dcpl = make(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, path, "H5Pcreate(dataset create)");
-    check(H5Pset_chunk(dcpl.get(), rank, chunk.data()), path, "H5Pset_chunk(" + where + name + ")");
+    Hid dcpl = chunked_properties(std::span(chunk.data(), static_cast<std::size_t>(rank)), checksums, path, where + name);
     ds = make(H5Dcreate2(group, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
               path, "H5Dcreate2(" + where + name + ")");
     write_units(ds.get(), units, description, path, where + name + "/");
@@ -311,7 +335,7 @@ std::uint64_t record_bytes(const StateRecord& r) {
 }
 
 // A StateRecord as one group: scalars as attributes, arrays as datasets.
-void write_record(hid_t group, const StateRecord& r, const std::string& path, const std::string& where) {
+void write_record(hid_t group, const StateRecord& r, bool checksums, const std::string& path, const std::string& where) {
   for (const auto& [name, entry] : r.entries()) {
     const auto& value = entry.value;
     if (const auto* d = std::get_if<double>(&value)) {
@@ -322,19 +346,19 @@ void write_record(hid_t group, const StateRecord& r, const std::string& path, co
       write_string_attribute(group, name, *s, path, where + "@");
     } else if (const auto* vd = std::get_if<std::vector<double>>(&value)) {
       write_array(group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, vd->size(), 1, vd->data(), entry.units,
-                  entry.description, path, where);
+                  entry.description, checksums, path, where);
     } else if (const auto* vu = std::get_if<std::vector<std::uint64_t>>(&value)) {
       write_array(group, name, H5T_STD_U64LE, H5T_NATIVE_UINT64, vu->size(), 1, vu->data(), entry.units,
-                  entry.description, path, where);
+                  entry.description, checksums, path, where);
     } else if (const auto* v32 = std::get_if<std::vector<std::uint32_t>>(&value)) {
       write_array(group, name, H5T_STD_U32LE, H5T_NATIVE_UINT32, v32->size(), 1, v32->data(), entry.units,
-                  entry.description, path, where);
+                  entry.description, checksums, path, where);
     } else if (const auto* v8 = std::get_if<std::vector<std::uint8_t>>(&value)) {
       write_array(group, name, H5T_STD_U8LE, H5T_NATIVE_UINT8, v8->size(), 1, v8->data(), entry.units,
-                  entry.description, path, where);
+                  entry.description, checksums, path, where);
     } else if (const auto* v3 = std::get_if<std::vector<Vec3>>(&value)) {
       write_array(group, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v3->size(), 3, v3->data(), entry.units,
-                  entry.description, path, where);
+                  entry.description, checksums, path, where);
     }
   }
 }
@@ -496,6 +520,7 @@ struct RunWriter::Impl {
   std::string path;
   std::uint64_t n_particles = 0;
   std::vector<SeriesColumn> columns;
+  WriterOptions options;
 
   Hid file;
   Hid root;
@@ -631,11 +656,12 @@ struct RunWriter::Impl {
 };
 
 RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
-                     std::vector<SeriesColumn> columns)
+                     std::vector<SeriesColumn> columns, const WriterOptions& options)
     : impl_(std::make_unique<Impl>()) {
   validate_column_names(columns);
   Impl& w = *impl_;
   w.path = path;
+  w.options = options;
   w.n_particles = meta.n_particles;
   w.columns = std::move(columns);
 
@@ -674,8 +700,8 @@ RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
                         H5Gclose, path, "H5Gcreate2(/series)");
   w.series.reserve(w.columns.size());
   for (const SeriesColumn& c : w.columns) {
-    Hid ds = create_extendible(w.series_group.get(), c.name, H5T_IEEE_F64LE, kSeriesChunk, path,
-                               "/series/");
+    Hid ds = create_extendible(w.series_group.get(), c.name, H5T_IEEE_F64LE, kSeriesChunk,
+                               w.options.checksums, path, "/series/");
     write_units(ds.get(), c.units, c.description, path, "/series/" + c.name + "/");
     w.series.push_back(std::move(ds));
   }
@@ -699,8 +725,8 @@ RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
   }};
   for (std::size_t k = 0; k < event_columns.size(); ++k) {
     const EventColumn& c = event_columns[k];
-    w.events[k] = create_extendible(w.events_group.get(), c.name, c.file_type, kEventsChunk, path,
-                                    "/events/");
+    w.events[k] = create_extendible(w.events_group.get(), c.name, c.file_type, kEventsChunk,
+                                    w.options.checksums, path, "/events/");
     write_units(w.events[k].get(), c.units, c.description, path,
                 std::string("/events/") + c.name + "/");
   }
@@ -708,11 +734,13 @@ RunWriter::RunWriter(const std::string& path, const RunMetadata& meta,
   w.flush_file();
 }
 
-RunWriter::RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at)
+RunWriter::RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at,
+                     const WriterOptions& options)
     : impl_(std::make_unique<Impl>()) {
   validate_column_names(columns);
   Impl& w = *impl_;
   w.path = path;
+  w.options = options;
   w.columns = std::move(columns);
   silence_hdf5_errors();
   w.require_space(at.scene_toml ? at.scene_toml->size() : 0, "resuming the run");
@@ -839,17 +867,17 @@ void RunWriter::write_snapshot(double t_s, std::span<const Vec3> position_m,
     xyz[3 * k + 2] = position_m[k].z;
   }
   write_fixed(group.get(), "position", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, dims3, xyz.data(), "m",
-              "particle centre positions (x, y, z) in id order", w.path, where);
+              "particle centre positions (x, y, z) in id order", w.path, where, w.options.checksums);
   for (std::size_t k = 0; k < n; ++k) {
     xyz[3 * k] = velocity_m_per_s[k].x;
     xyz[3 * k + 1] = velocity_m_per_s[k].y;
     xyz[3 * k + 2] = velocity_m_per_s[k].z;
   }
   write_fixed(group.get(), "velocity", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, dims3, xyz.data(),
-              "m/s", "particle velocities (x, y, z) in id order", w.path, where);
+              "m/s", "particle velocities (x, y, z) in id order", w.path, where, w.options.checksums);
   const std::array<hsize_t, 1> dims1 = {n};
   write_fixed(group.get(), "type", H5T_STD_I32LE, H5T_NATIVE_INT32, dims1, type.data(), "1",
-              "material index of each particle in id order", w.path, where);
+              "material index of each particle in id order", w.path, where, w.options.checksums);
   check(group.reset(), w.path, "H5Gclose(" + where + ")");
   ++w.snapshot_count;
   w.flush_file();
@@ -894,7 +922,7 @@ void RunWriter::write_checkpoint(const Checkpoint& checkpoint) {
         {"run", &checkpoint.run}, {"system", &checkpoint.system}, {"integrator", &checkpoint.integrator}};
     for (const auto& [name, record] : parts) {
       Hid part = open_or_create_group(group.get(), name, w.path, where);
-      write_record(part.get(), *record, w.path, where + name + "/");
+      write_record(part.get(), *record, w.options.checksums, w.path, where + name + "/");
     }
   }
   w.flush_file();  // the slot is complete on disk before it becomes the latest

@@ -212,7 +212,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
 // ---------------------------------------------------------------------------------------
 // The child.
 
-[[noreturn]] void writer_main(int fd) {
+[[noreturn]] void writer_main(int fd, const WriterOptions& options) {
   // The writer outlives the simulation's signals: it stops when the stream ends. SIGTTOU:
   // in its own process group it is a background job, and a last message on the terminal
   // must not stop it (`stty tostop`).
@@ -278,7 +278,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           m.integrator = in.get_string();
           m.dt_s = in.get<double>();
           auto columns = get_columns(in);
-          writer = std::make_unique<RunWriter>(path, m, std::move(columns));
+          writer = std::make_unique<RunWriter>(path, m, std::move(columns), options);
           send_done();
           break;
         }
@@ -290,7 +290,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           at.events = in.get<std::uint64_t>();
           at.snapshots = in.get<std::uint64_t>();
           if (in.get<std::uint8_t>() != 0) at.scene_toml = in.get_string();
-          writer = std::make_unique<RunWriter>(path, std::move(columns), at);
+          writer = std::make_unique<RunWriter>(path, std::move(columns), at, options);
           send_done();
           break;
         }
@@ -372,7 +372,7 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
 // The writer is forked before the simulation allocates its state: the child shares the
 // parent's pages copy-on-write, so whatever the parent owns at the fork stays alive in the
 // child for the run (as the parent modifies it, the pages are duplicated).
-WriterProcess::WriterProcess() {
+WriterProcess::WriterProcess(const WriterOptions& options) {
   int sv[2];
   if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0)
     throw WriterError("cannot start the writer process: socketpair: " + std::string(std::strerror(errno)), false);
@@ -390,7 +390,7 @@ WriterProcess::WriterProcess() {
     // terminal hang-up) reaches only the simulation; the writer then sees the stream end
     // and closes the file. A kill of every process in a cgroup still reaches it.
     ::setpgid(0, 0);
-    writer_main(sv[1]);
+    writer_main(sv[1], options);
   }
   ::close(sv[1]);
   pid_ = pid;

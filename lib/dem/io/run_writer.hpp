@@ -13,6 +13,9 @@
 // otherwise throws OutOfSpaceError without touching the file, which then stays exactly as
 // of its last flush. HDF5 1.10 cannot be trusted to leave a consistent file when a write
 // fails midway (measured: an unreadable file after ENOSPC inside H5Fflush).
+//
+// Damage: every non-empty dataset is chunked with the Fletcher32 filter, so a chunk whose
+// bytes changed on disk fails to read (check_run_file in run_file_check.hpp reads them all).
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -62,6 +65,14 @@ struct ResumePoint {
   std::optional<std::string> scene_toml;  // replaces the scene attribute (an extended run)
 };
 
+// How the writer writes, not what: the file's content is the same either way.
+struct WriterOptions {
+  // A Fletcher32 checksum on every chunk of every dataset, checked by HDF5 whenever the chunk
+  // is read (docs/output.md, "Checksums"). Off only to measure their cost (dem bench
+  // --checksum-cost).
+  bool checksums = true;
+};
+
 // What --resume needs from a file.
 struct RunFile {
   std::string scene_toml;
@@ -89,10 +100,13 @@ class RunWriter {
  public:
   // Creates (truncates) the file and writes the root attributes. Throws std::runtime_error
   // with the path and the HDF5 reason on failure.
-  RunWriter(const std::string& path, const RunMetadata& meta, std::vector<SeriesColumn> columns);
+  RunWriter(const std::string& path, const RunMetadata& meta, std::vector<SeriesColumn> columns,
+            const WriterOptions& options = {});
   // Reopens an existing run file for a resumed run: cuts /series, /events and /snapshots
   // back to `at`, sets complete = 0 and appends from there. The columns must be the file's.
-  RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at);
+  // The options apply to the datasets created from here on (snapshots, a new checkpoint slot).
+  RunWriter(const std::string& path, std::vector<SeriesColumn> columns, const ResumePoint& at,
+            const WriterOptions& options = {});
   ~RunWriter();
   RunWriter(const RunWriter&) = delete;
   RunWriter& operator=(const RunWriter&) = delete;

@@ -42,7 +42,8 @@ class WriterProcess {
  public:
   // Starts the writer process (fork), with no file yet. Start it before allocating the
   // simulation: the child keeps the parent's pages of the moment alive (copy-on-write).
-  WriterProcess();
+  // The options go to the writer's RunWriter.
+  explicit WriterProcess(const WriterOptions& options = {});
   // Have the writer create the file (RunWriter's constructor), or reopen it for a resumed
   // run. Return once the file is open; throw WriterError with the writer's message if it
   // could not be opened.
