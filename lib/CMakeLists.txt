@@ -6,6 +6,7 @@ add_library(dem_lib
   src/scene.cpp
   src/scene_loader.cpp
   src/run_writer.cpp
+  src/run_file_check.cpp
   src/writer_process.cpp
   src/breakage_rate.cpp
   src/breakage_ensemble.cpp

@@ -1,6 +1,7 @@
-# dem_app: the subcommands (run, bench, study), a library so tests can call them in-process.
+# dem_app: the subcommands (run, verify, bench, study), a library so tests can call them in-process.
 add_library(dem_app
   run_command.cpp
+  verify_command.cpp
   bench_command.cpp
   study_command.cpp
   breakage_study.cpp

@@ -16,6 +16,13 @@ struct RunRequest {
 };
 int run_command(const RunRequest& request);
 
+struct VerifyRequest {
+  std::string path;  // the run file
+};
+// Reads the file whole, every checksum checked: 0 if it reads, 1 if it is damaged, 2 if it is
+// not a dem run file (docs/output.md, "Checksums and dem verify").
+int verify_command(const VerifyRequest& request);
+
 struct BenchRequest {
   std::string scene_path;              // the paper's scene
   std::vector<std::string> overrides;

@@ -1,4 +1,4 @@
-// The `dem` program: dem run | dem bench. See docs/ and `dem --help`.
+// The `dem` program: dem run | dem verify | dem bench | dem study. See docs/ and `dem --help`.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <string>
@@ -23,6 +23,12 @@ int main(int argc, char** argv) {
       ->type_name("KEY=VALUE");
   run_cmd->add_option("--out", run.output_path, "Output file (default: <scene name>.h5 in the current directory)");
   run_cmd->add_flag("--quiet", quiet, "No progress line");
+
+  dem::VerifyRequest verify;
+  CLI::App* verify_cmd = app.add_subcommand(
+      "verify", "Read a run file back whole, every checksum checked: exit 0 if it reads, 1 if damaged, 2 if not a "
+                "dem run file (docs/output.md)");
+  verify_cmd->add_option("file", verify.path, "The run file")->type_name("RUN.h5")->required();
 
   dem::BenchRequest bench;
   bool small_only = false;
@@ -92,6 +98,7 @@ int main(int argc, char** argv) {
     run.progress = !quiet;
     return dem::run_command(run);
   }
+  if (*verify_cmd) return dem::verify_command(verify);
   if (*breakage_cmd) {
     for (int k = 0; k < argc; ++k) breakage.command_line += (k ? " " : "") + std::string(argv[k]);
     return dem::breakage_study_command(breakage);
