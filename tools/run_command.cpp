@@ -17,6 +17,7 @@
 #include "dem/integrators/integrator.hpp"
 #include "dem/integrators/multirate.hpp"
 #include "dem/integrators/run_loop.hpp"
+#include "dem/io/run_file_check.hpp"
 #include "dem/io/run_writer.hpp"
 #include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
@@ -151,14 +152,15 @@ int run_command(const RunRequest& request) {
           return 2;
         }
       }
-      // Read first in a child: a file damaged by a kill of its writer can crash HDF5.
+      // Read whole first, in a child: a file damaged by a kill of its writer can crash HDF5,
+      // and damaged raw data shows only when its chunk is read (its checksum fails).
       auto refuse = [&](const std::string& problem) {
         const bool locked = problem.find("unable to lock file") != std::string::npos;
         std::fprintf(stderr, "dem: cannot resume %s: %s%s\n", output_path.c_str(), problem.c_str(),
                      locked ? " (is a dem run still writing it?)" : "");
         return 2;
       };
-      if (const auto problem = read_problem_in_child(output_path, false)) return refuse(*problem);
+      if (const auto problem = check_run_file_in_child(output_path).problem) return refuse(problem->text());
       try {
         file = read_run_file(output_path);
       } catch (const std::exception& e) {
