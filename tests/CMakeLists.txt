@@ -132,3 +132,29 @@ add_test(NAME scene_paper_no_cohesion_run
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: checksums on the raw data, dem verify, --resume refusing damaged files ---
+# A short paper run with snapshots; copies of it are damaged one byte at a time
+# (tests/check_checksums.py: the byte is found from the dataset's own storage address).
+set(DEM_CHECKSUMS_RUN ${CMAKE_CURRENT_BINARY_DIR}/checksums_paper.h5)
+set(DEM_CHECKSUMS_WORK ${CMAKE_CURRENT_BINARY_DIR}/checksums_work)
+add_test(NAME checksums_paper_run
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.02
+                 --set output.snapshot_interval=1e-4 --quiet --out ${DEM_CHECKSUMS_RUN})
+set_tests_properties(checksums_paper_run PROPERTIES FIXTURES_SETUP checksums_run)
+set(DEM_CHECKSUMS_CASES intact layout input older)
+foreach(dataset /series/t /events/t /snapshots/000001/position)
+  string(REPLACE "/" "_" id ${dataset})
+  add_test(NAME checksums_damage${id}
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_checksums.py damage ${DEM_CHECKSUMS_RUN}
+                   ${DEM_CHECKSUMS_WORK}${id} ${dataset})
+  set_tests_properties(checksums_damage${id} PROPERTIES FIXTURES_REQUIRED checksums_run
+                       ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
+endforeach()
+foreach(mode ${DEM_CHECKSUMS_CASES})
+  add_test(NAME checksums_${mode}
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_checksums.py ${mode} ${DEM_CHECKSUMS_RUN}
+                   ${DEM_CHECKSUMS_WORK}_${mode})
+  set_tests_properties(checksums_${mode} PROPERTIES FIXTURES_REQUIRED checksums_run
+                       ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
+endforeach()
