@@ -1,14 +1,22 @@
-// `dem bench`: speed of the fixed-step engine on the paper's scene. Prints figures; it
+// `dem bench`: speed of the fixed-step engine on the paper's scene (or, with
+// --checksum-cost, what the file's checksums cost a run). Prints figures; it
 // checks nothing (tests do that). Every case runs in this one process, so ratios between
 // cases are measured under the same machine load.
+#include <fcntl.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <fmt/format.h>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "commands.hpp"
@@ -103,9 +111,107 @@ void print(const CaseResult& r) {
               r.contacts_per_particle, r.peak_rss_mb);
 }
 
+// stdout to /dev/null while it lives: run_command's summary would bury the bench's table.
+class QuietStdout {
+ public:
+  QuietStdout() {
+    std::fflush(stdout);
+    saved_ = ::dup(STDOUT_FILENO);
+    const int null = ::open("/dev/null", O_WRONLY);
+    if (null >= 0) {
+      ::dup2(null, STDOUT_FILENO);
+      ::close(null);
+    }
+  }
+  ~QuietStdout() {
+    std::fflush(stdout);
+    if (saved_ >= 0) {
+      ::dup2(saved_, STDOUT_FILENO);
+      ::close(saved_);
+    }
+  }
+  QuietStdout(const QuietStdout&) = delete;
+  QuietStdout& operator=(const QuietStdout&) = delete;
+
+ private:
+  int saved_ = -1;
+};
+
+double children_cpu_s() {
+  rusage usage{};
+  getrusage(RUSAGE_CHILDREN, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// `dem bench --checksum-cost`: the scene run by run_command exactly as `dem run` runs it
+// (writer process, a sample and flush every series interval, checkpoints), with a snapshot at
+// every sample, once with the checksums and once without, `windows` times each, in the order
+// on, off, off, on, ... so that a drift of the machine's load cancels. Wall time is what a
+// user waits; the writer's CPU time (the children's rusage: the writer is reaped inside
+// run_command) is where the checksums are computed.
+int checksum_cost(const BenchRequest& request) {
+  std::vector<std::string> overrides = {"run.periods=0.1", "output.snapshot_interval=1e-4"};
+  overrides.insert(overrides.end(), request.overrides.begin(), request.overrides.end());  // later ones win
+  std::error_code ec;
+  std::string dir = (std::filesystem::temp_directory_path(ec) / "dem-bench-XXXXXX").string();
+  if (::mkdtemp(dir.data()) == nullptr) {
+    std::fprintf(stderr, "dem bench: cannot create a directory for the runs' files: %s\n", std::strerror(errno));
+    return 1;
+  }
+  std::printf("dem bench --checksum-cost: dem run %s", request.scene_path.c_str());
+  for (const std::string& o : overrides) std::printf(" --set %s", o.c_str());
+  std::printf(", %d runs with checksums and %d without, interleaved (on, off, off, on, ...)\n", request.windows,
+              request.windows);
+  std::vector<double> wall[2], writer_cpu[2];  // [0] with checksums, [1] without
+  int status = 0;
+  for (int k = 0; k < 2 * request.windows && status == 0; ++k) {
+    const int off = (k % 4 == 1 || k % 4 == 2) ? 1 : 0;
+    RunRequest run;
+    run.scene_path = request.scene_path;
+    run.overrides = overrides;
+    run.output_path = dir + (off ? "/off.h5" : "/on.h5");
+    run.progress = false;
+    run.checksums = off == 0;
+    const double cpu_before = children_cpu_s();
+    const auto start = std::chrono::steady_clock::now();
+    {
+      QuietStdout quiet;
+      status = run_command(run);
+    }
+    wall[off].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    writer_cpu[off].push_back(children_cpu_s() - cpu_before);
+  }
+  std::uintmax_t bytes[2] = {std::filesystem::file_size(dir + "/on.h5", ec), std::filesystem::file_size(dir + "/off.h5", ec)};
+  std::filesystem::remove_all(dir, ec);
+  if (status != 0) {
+    std::fprintf(stderr, "dem bench: a run failed (exit status %d)\n", status);
+    return 1;
+  }
+  std::printf("%-20s %12s %12s %12s %16s %10s\n", "case", "median s", "min s", "max s", "writer CPU s", "file MB");
+  for (int off = 0; off < 2; ++off)
+    std::printf("%-20s %12.3f %12.3f %12.3f %16.4f %10.2f\n", off ? "without checksums" : "with checksums",
+                median(wall[off]), *std::min_element(wall[off].begin(), wall[off].end()),
+                *std::max_element(wall[off].begin(), wall[off].end()), median(writer_cpu[off]),
+                static_cast<double>(bytes[off]) / 1e6);
+  std::printf("wall time ratio, with / without checksums (medians): %.4f\n", median(wall[0]) / median(wall[1]));
+  std::printf("wall time ratio, with / without checksums (fastest runs): %.4f\n",
+              *std::min_element(wall[0].begin(), wall[0].end()) / *std::min_element(wall[1].begin(), wall[1].end()));
+  std::printf("writer CPU time, with - without checksums (medians): %.4f s per run\n",
+              median(writer_cpu[0]) - median(writer_cpu[1]));
+  return 0;
+}
+
 }  // namespace
 
 int bench_command(const BenchRequest& request) {
+  if (request.checksum_cost) return checksum_cost(request);
   Scene paper, large;
   try {
     paper = load_scene_file(request.scene_path, request.overrides);

@@ -13,6 +13,7 @@ struct RunRequest {
   std::string output_path;             // empty: <scene name>.h5 in the current directory
   std::string resume_path;             // --resume FILE.h5: continue that run (scene_path empty)
   bool progress = true;                // a progress line when stderr is a terminal
+  bool checksums = true;               // WriterOptions::checksums; off only in dem bench --checksum-cost
 };
 int run_command(const RunRequest& request);
 
@@ -30,6 +31,9 @@ struct BenchRequest {
   int windows = 5;                     // timed windows per case
   unsigned long long steps_per_window = 600;  // steps per window (every case the same)
   bool large_bed = true;               // also the 64 x 64 x 64 bed
+  // Instead: the cost of the file's checksums, `dem run` of the scene with and without them,
+  // `windows` runs each (docs/performance.md).
+  bool checksum_cost = false;
 };
 int bench_command(const BenchRequest& request);
 

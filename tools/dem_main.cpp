@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--windows", bench.windows, "Timed windows per case")->capture_default_str();
   bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")->capture_default_str();
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
+  bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
+                      "Instead: `dem run` of the scene with its full output, with and without checksums, --windows "
+                      "runs each, interleaved");
 
   dem::StudyRequest study;
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");

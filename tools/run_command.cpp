@@ -128,7 +128,7 @@ int run_command(const RunRequest& request) {
   std::unique_ptr<WriterProcess> writer;
   auto start_writer = [&] {  // before the System exists (see WriterProcess())
     try {
-      writer = std::make_unique<WriterProcess>();
+      writer = std::make_unique<WriterProcess>(WriterOptions{.checksums = request.checksums});
     } catch (const std::exception& e) {
       std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
       return false;
