@@ -137,9 +137,10 @@ class QuietStdout {
   int saved_ = -1;
 };
 
-double children_cpu_s() {
+// CPU time (user + system) of this process (RUSAGE_SELF) or of its reaped children.
+double cpu_s(int who) {
   rusage usage{};
-  getrusage(RUSAGE_CHILDREN, &usage);
+  getrusage(who, &usage);
   return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
          1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
 }
@@ -154,8 +155,9 @@ double median(std::vector<double> v) {
 // (writer process, a sample and flush every series interval, checkpoints), with a snapshot at
 // every sample, once with the checksums and once without, `windows` times each, in the order
 // on, off, off, on, ... so that a drift of the machine's load cancels. Wall time is what a
-// user waits; the writer's CPU time (the children's rusage: the writer is reaped inside
-// run_command) is where the checksums are computed.
+// user waits, but on a shared machine it varies by tens of percent from run to run; CPU time
+// (this process plus the writer, which is reaped inside run_command) varies much less; the
+// writer's CPU time alone is where the checksums are computed.
 int checksum_cost(const BenchRequest& request) {
   std::vector<std::string> overrides = {"run.periods=0.1", "output.snapshot_interval=1e-4"};
   overrides.insert(overrides.end(), request.overrides.begin(), request.overrides.end());  // later ones win
@@ -169,7 +171,7 @@ int checksum_cost(const BenchRequest& request) {
   for (const std::string& o : overrides) std::printf(" --set %s", o.c_str());
   std::printf(", %d runs with checksums and %d without, interleaved (on, off, off, on, ...)\n", request.windows,
               request.windows);
-  std::vector<double> wall[2], writer_cpu[2];  // [0] with checksums, [1] without
+  std::vector<double> wall[2], cpu[2], writer_cpu[2];  // [0] with checksums, [1] without
   int status = 0;
   for (int k = 0; k < 2 * request.windows && status == 0; ++k) {
     const int off = (k % 4 == 1 || k % 4 == 2) ? 1 : 0;
@@ -179,14 +181,15 @@ int checksum_cost(const BenchRequest& request) {
     run.output_path = dir + (off ? "/off.h5" : "/on.h5");
     run.progress = false;
     run.checksums = off == 0;
-    const double cpu_before = children_cpu_s();
+    const double self_before = cpu_s(RUSAGE_SELF), writer_before = cpu_s(RUSAGE_CHILDREN);
     const auto start = std::chrono::steady_clock::now();
     {
       QuietStdout quiet;
       status = run_command(run);
     }
     wall[off].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-    writer_cpu[off].push_back(children_cpu_s() - cpu_before);
+    writer_cpu[off].push_back(cpu_s(RUSAGE_CHILDREN) - writer_before);
+    cpu[off].push_back(cpu_s(RUSAGE_SELF) - self_before + writer_cpu[off].back());
   }
   std::uintmax_t bytes[2] = {std::filesystem::file_size(dir + "/on.h5", ec), std::filesystem::file_size(dir + "/off.h5", ec)};
   std::filesystem::remove_all(dir, ec);
@@ -194,17 +197,25 @@ int checksum_cost(const BenchRequest& request) {
     std::fprintf(stderr, "dem bench: a run failed (exit status %d)\n", status);
     return 1;
   }
-  std::printf("%-20s %12s %12s %12s %16s %10s\n", "case", "median s", "min s", "max s", "writer CPU s", "file MB");
+  std::printf("%-18s %10s %10s %10s %10s %13s %10s\n", "case", "wall s", "min s", "max s", "CPU s", "writer CPU s",
+              "file MB");
   for (int off = 0; off < 2; ++off)
-    std::printf("%-20s %12.3f %12.3f %12.3f %16.4f %10.2f\n", off ? "without checksums" : "with checksums",
+    std::printf("%-18s %10.3f %10.3f %10.3f %10.3f %13.4f %10.3f\n", off ? "without checksums" : "with checksums",
                 median(wall[off]), *std::min_element(wall[off].begin(), wall[off].end()),
-                *std::max_element(wall[off].begin(), wall[off].end()), median(writer_cpu[off]),
+                *std::max_element(wall[off].begin(), wall[off].end()), median(cpu[off]), median(writer_cpu[off]),
                 static_cast<double>(bytes[off]) / 1e6);
+  std::printf("wall s, CPU s, writer CPU s: medians over the runs; CPU s is dem's and its writer's together\n");
   std::printf("wall time ratio, with / without checksums (medians): %.4f\n", median(wall[0]) / median(wall[1]));
   std::printf("wall time ratio, with / without checksums (fastest runs): %.4f\n",
               *std::min_element(wall[0].begin(), wall[0].end()) / *std::min_element(wall[1].begin(), wall[1].end()));
-  std::printf("writer CPU time, with - without checksums (medians): %.4f s per run\n",
-              median(writer_cpu[0]) - median(writer_cpu[1]));
+  std::printf("CPU time ratio, with / without checksums (medians): %.4f\n", median(cpu[0]) / median(cpu[1]));
+  const double checksum_cpu = median(writer_cpu[0]) - median(writer_cpu[1]);
+  std::printf("writer CPU time, with - without checksums (medians): %.4f s per run\n", checksum_cpu);
+  // The checksums are the only work that differs, all of it in the writer; even if the run
+  // waited for every bit of it (it does not: the writer works while dem computes), the run
+  // would be slower by at most this share.
+  std::printf("slowdown bound, writer CPU difference / CPU time without checksums: %.3f%%\n",
+              100.0 * checksum_cpu / median(cpu[1]));
   return 0;
 }
 
