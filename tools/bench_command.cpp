@@ -17,6 +17,7 @@
 #include <fmt/format.h>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "commands.hpp"
@@ -172,6 +173,7 @@ int checksum_cost(const BenchRequest& request) {
   std::printf(", %d runs with checksums and %d without, interleaved (on, off, off, on, ...)\n", request.windows,
               request.windows);
   std::vector<double> wall[2], cpu[2], writer_cpu[2];  // [0] with checksums, [1] without
+  std::vector<std::pair<int, double>> order;             // (off, wall s) of every run, in order
   int status = 0;
   for (int k = 0; k < 2 * request.windows && status == 0; ++k) {
     const int off = (k % 4 == 1 || k % 4 == 2) ? 1 : 0;
@@ -188,6 +190,7 @@ int checksum_cost(const BenchRequest& request) {
       status = run_command(run);
     }
     wall[off].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    order.emplace_back(off, wall[off].back());
     writer_cpu[off].push_back(cpu_s(RUSAGE_CHILDREN) - writer_before);
     cpu[off].push_back(cpu_s(RUSAGE_SELF) - self_before + writer_cpu[off].back());
   }
@@ -206,6 +209,14 @@ int checksum_cost(const BenchRequest& request) {
                 static_cast<double>(bytes[off]) / 1e6);
   std::printf("wall s, CPU s, writer CPU s: medians over the runs; CPU s is dem's and its writer's together\n");
   std::printf("wall time ratio, with / without checksums (medians): %.4f\n", median(wall[0]) / median(wall[1]));
+  // Runs 2k and 2k + 1 are one with and one without (on, off, off, on, ...): the ratio of
+  // each such pair sees the load of its few seconds only.
+  std::vector<double> pair_ratios;
+  for (std::size_t k = 0; k < order.size(); k += 2)
+    pair_ratios.push_back(order[k].first == 0 ? order[k].second / order[k + 1].second
+                                              : order[k + 1].second / order[k].second);
+  std::printf("wall time ratio, with / without checksums (median over %zu adjacent pairs): %.4f\n",
+              pair_ratios.size(), median(pair_ratios));
   std::printf("wall time ratio, with / without checksums (fastest runs): %.4f\n",
               *std::min_element(wall[0].begin(), wall[0].end()) / *std::min_element(wall[1].begin(), wall[1].end()));
   std::printf("CPU time ratio, with / without checksums (medians): %.4f\n", median(cpu[0]) / median(cpu[1]));
