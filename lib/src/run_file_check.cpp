@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -131,6 +132,15 @@ void read_attributes(hid_t object, const std::string& where, RunFileContents& co
   if (status < 0) fail(where, "listing its attributes");
 }
 
+// The object's header and the storage of its links and attributes in full (H5O_INFO_ALL
+// sizes the heaps and B-trees of a group's or an object's dense storage, which reading
+// the links and attributes by name alone does not touch: tried, a damaged block of /series
+// that h5py's visititems tripped over and the name lookups did not).
+void read_object_info(hid_t object, const std::string& where) {
+  H5O_info_t info{};
+  if (H5Oget_info2(object, &info, H5O_INFO_ALL) < 0) fail(where, "reading its object header");
+}
+
 bool has_fletcher32(hid_t dcpl) {
   if (H5Pget_layout(dcpl) != H5D_CHUNKED) return false;
   const int filters = H5Pget_nfilters(dcpl);
@@ -145,13 +155,59 @@ bool has_fletcher32(hid_t dcpl) {
   return false;
 }
 
-void read_dataset(hid_t ds, const std::string& where, RunFileContents& contents) {
+[[noreturn]] void damaged_index(const std::string& where, const std::string& what) {
+  throw Failure{where, "the chunk index is damaged (" + what + ")"};
+}
+
+// The chunk index (a version 1 B-tree) has no checksum. A damaged entry can point a chunk
+// elsewhere, or give it a wrong position in the dataset, so that the dataset reads without
+// an error but holds fill values (zeros) there: tried, a 16-byte overwrite of a B-tree node
+// of /series/bond_count. dem writes every chunk of a dataset's extent, so the index must
+// list exactly those, each once, inside the file.
+void check_chunk_index(hid_t ds, hid_t dcpl, hid_t space, const std::string& where, std::uint64_t file_bytes) {
+  const int rank = H5Sget_simple_extent_ndims(space);
+  if (rank < 1 || H5Pget_layout(dcpl) != H5D_CHUNKED) return;
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank)), chunk(static_cast<std::size_t>(rank));
+  if (H5Sget_simple_extent_dims(space, dims.data(), nullptr) < 0) fail(where, "H5Sget_simple_extent_dims");
+  if (H5Pget_chunk(dcpl, rank, chunk.data()) != rank) fail(where, "H5Pget_chunk");
+  hsize_t expected = 1;
+  for (int k = 0; k < rank; ++k) {
+    if (chunk[k] == 0) damaged_index(where, "a chunk dimension is 0");
+    expected *= (dims[k] + chunk[k] - 1) / chunk[k];
+  }
+  hsize_t stored = 0;
+  if (H5Dget_num_chunks(ds, space, &stored) < 0) fail(where, "counting its chunks");
+  if (stored != expected)
+    damaged_index(where, std::to_string(stored) + " chunks listed, " + std::to_string(expected) +
+                             " in its extent: the others would read as zeros");
+  std::vector<std::vector<hsize_t>> seen;
+  std::vector<hsize_t> offset(static_cast<std::size_t>(rank));
+  for (hsize_t k = 0; k < stored; ++k) {
+    unsigned filter_mask = 0;
+    haddr_t address = 0;
+    hsize_t size = 0;
+    if (H5Dget_chunk_info(ds, space, k, offset.data(), &filter_mask, &address, &size) < 0)
+      fail(where, "reading its chunk index");
+    for (int d = 0; d < rank; ++d)
+      if (offset[d] % chunk[d] != 0 || offset[d] >= dims[d])
+        damaged_index(where, "a chunk at an offset outside the dataset or between chunks");
+    if (address == HADDR_UNDEF || address > file_bytes || size > file_bytes - address)
+      damaged_index(where, "a chunk past the end of the file");
+    seen.push_back(offset);
+  }
+  std::sort(seen.begin(), seen.end());
+  if (std::adjacent_find(seen.begin(), seen.end()) != seen.end()) damaged_index(where, "a chunk listed twice");
+}
+
+void read_dataset(hid_t ds, const std::string& where, RunFileContents& contents, std::uint64_t file_bytes) {
+  read_object_info(ds, where);
   read_attributes(ds, where, contents);
   Handle type(checked(H5Dget_type(ds), where, "H5Dget_type"), H5Tclose);
   Handle space(checked(H5Dget_space(ds), where, "H5Dget_space"), H5Sclose);
   Handle dcpl(checked(H5Dget_create_plist(ds), where, "H5Dget_create_plist"), H5Pclose);
   const hssize_t elements = H5Sget_simple_extent_npoints(space.get());
   if (elements < 0) fail(where, "H5Sget_simple_extent_npoints");
+  check_chunk_index(ds, dcpl.get(), space.get(), where, file_bytes);
   read_values(type.get(), elements,
               [&](hid_t mem_type, void* buffer) { return H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer); },
               where, "reading the data");
@@ -182,8 +238,9 @@ std::vector<std::string> link_names(hid_t group, const std::string& where) {
 
 // Reads group `group` (full path `where`) and everything below it. `reading` is told the
 // path of each object before it is read.
-void read_group(hid_t group, const std::string& where, RunFileContents& contents,
+void read_group(hid_t group, const std::string& where, RunFileContents& contents, std::uint64_t file_bytes,
                 const std::function<void(const std::string&)>& reading) {
+  read_object_info(group, where);
   read_attributes(group, where, contents);
   for (const std::string& name : link_names(group, where)) {
     const std::string what = (where == "/" ? "/" : where + "/") + name;
@@ -191,12 +248,13 @@ void read_group(hid_t group, const std::string& where, RunFileContents& contents
     Handle object(checked(H5Oopen(group, name.c_str(), H5P_DEFAULT), what, "opening it"), H5Oclose);
     switch (H5Iget_type(object.get())) {
       case H5I_GROUP:
-        read_group(object.get(), what, contents, reading);
+        read_group(object.get(), what, contents, file_bytes, reading);
         break;
       case H5I_DATASET:
-        read_dataset(object.get(), what, contents);
+        read_dataset(object.get(), what, contents, file_bytes);
         break;
       default:  // a named datatype: dem writes none, and it holds no data
+        read_object_info(object.get(), what);
         read_attributes(object.get(), what, contents);
         break;
     }
@@ -229,7 +287,7 @@ RunFileCheck check(const std::string& path, const std::function<void(const std::
       if (exists < 0) fail("/", "reading the root group");
       if (exists == 0) return not_a_run_file(std::string("not a dem run file (no group /") + group + ")");
     }
-    read_group(root.get(), "/", result.contents, reading);
+    read_group(root.get(), "/", result.contents, std::filesystem::file_size(path, ec), reading);
     Handle complete(checked(H5Aopen(root.get(), "complete", H5P_DEFAULT), "/@complete", "opening it"), H5Aclose);
     if (H5Aread(complete.get(), H5T_NATIVE_INT, &result.contents.complete) < 0) fail("/@complete", "reading it");
   } catch (const Failure& f) {
