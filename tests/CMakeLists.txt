@@ -151,6 +151,12 @@ foreach(dataset /series/t /events/t /snapshots/000001/position)
   set_tests_properties(checksums_damage${id} PROPERTIES FIXTURES_REQUIRED checksums_run
                        ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
 endforeach()
+# The chunk index has no checksum; dem verify checks it against the dataset's extent.
+add_test(NAME checksums_chunk_index
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_checksums.py index ${DEM_CHECKSUMS_RUN}
+                 ${DEM_CHECKSUMS_WORK}_index /series/bond_count)
+set_tests_properties(checksums_chunk_index PROPERTIES FIXTURES_REQUIRED checksums_run
+                     ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
 foreach(mode ${DEM_CHECKSUMS_CASES})
   add_test(NAME checksums_${mode}
            COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_checksums.py ${mode} ${DEM_CHECKSUMS_RUN}

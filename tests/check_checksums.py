@@ -8,6 +8,8 @@ usage: check_checksums.py MODE RUN.h5 WORK_DIR [DATASET]
   damage   a copy with one byte of DATASET's raw data flipped: `dem verify` exits 1 naming
            DATASET, `dem run --resume` exits 2 naming it and leaves the copy byte for byte
            as it was
+  index    a copy whose chunk index puts DATASET's first chunk outside the dataset (it then
+           reads as zeros without an error): `dem verify` exits 1 naming DATASET
   layout   every non-empty dataset is chunked with the Fletcher32 filter, and h5dump reads
            the whole file
   input    a missing file, a directory, a text file and an HDF5 file not written by dem:
@@ -19,6 +21,7 @@ The `dem` program is $DEM_EXE. RUN.h5 is a short paper run with snapshots
 """
 import os
 import shutil
+import struct
 import subprocess
 import sys
 
@@ -101,6 +104,40 @@ def damage(run, work, name):
     assert open(copy, "rb").read() == before, "--resume modified the damaged file"
 
 
+def index(run, work, name):
+    """The chunk index has no checksum: move the dataset's first chunk, in its B-tree key, to
+    a position outside the dataset. HDF5 then reads fill values (zeros) there without an
+    error; `dem verify` must still find it."""
+    copy = os.path.join(work, "index_" + name.strip("/").replace("/", "_") + ".h5")
+    shutil.copyfile(run, copy)
+    with h5py.File(copy, "r") as f:
+        ds = f[name]
+        assert ds.ndim == 1, "a 1-D dataset"
+        values = ds[()]
+        info = ds.id.get_chunk_info(0)
+        chunk = ds.chunks[0]
+    # A version 1 B-tree key of a 1-D chunked dataset: chunk size (uint32), filter mask
+    # (uint32), the chunk's offset in the dataset and 0 for the element (uint64 each), then
+    # the chunk's address (uint64).
+    key = struct.pack("<IIQQQ", info.size, info.filter_mask, 0, 0, info.byte_offset)
+    data = open(copy, "rb").read()
+    at = data.find(key)
+    assert at >= 0 and data.find(key, at + 1) < 0, f"{name}: its B-tree key is not found once"
+    moved = struct.pack("<Q", 4 * chunk)  # a chunk boundary past the dataset's extent
+    with open(copy, "r+b") as out:
+        out.seek(at + 8)
+        out.write(moved)
+    with h5py.File(copy, "r") as f:
+        silent = f[name][()]
+    assert np.any(values != 0) and not np.any(silent), f"{name}: h5py does not read zeros: {silent}"
+    print(f"{name}: first chunk moved to offset {4 * chunk} in its B-tree key at byte {at}; "
+          f"h5py reads {silent.tolist()} instead of {values.tolist()}")
+    verify = dem("verify", copy)
+    print("dem verify:", verify.returncode, verify.stderr, end="")
+    assert verify.returncode == 1, f"dem verify exit {verify.returncode}, expected 1"
+    assert f"{name}: the chunk index is damaged" in verify.stderr, "dem verify does not name the dataset"
+
+
 def layout(run, work):
     found = datasets(run)
     assert found, "no datasets"
@@ -167,6 +204,8 @@ def main():
     modes = {"intact": intact, "layout": layout, "input": bad_input, "older": older}
     if mode == "damage":
         damage(run, work, sys.argv[4])
+    elif mode == "index":
+        index(run, work, sys.argv[4])
     else:
         modes[mode](run, work)
 
