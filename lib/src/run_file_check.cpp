@@ -2,8 +2,10 @@
 //
 // HDF5 verifies a chunk's Fletcher32 checksum when it reads the chunk, and the metadata
 // checksums of the 1.8 file format (object headers, group heaps and B-trees) when it reads
-// those; it never reads what nobody asks for. So the check asks for everything: every
-// attribute of every object and every dataset whole, walking the groups in name order.
+// those; it never reads what nobody asks for. So the check asks for everything, walking
+// the groups in name order: every object's header in full, every attribute, every
+// dataset's chunk index (which has no checksum; check_chunk_index) and its data whole.
+// What stays unchecked: the variable-length strings in the global heap (docs/output.md).
 #include "dem/io/run_file_check.hpp"
 
 #include <hdf5.h>

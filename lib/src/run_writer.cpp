@@ -241,7 +241,7 @@ std::vector<hsize_t> fixed_chunk(std::span<const hsize_t> dims, std::size_t elem
 
 // A fixed-size dataset of rank 1 or 2, written whole. Chunked (fixed_chunk) so that it can
 // carry checksums; an empty one has nothing to check and stays contiguous (a chunk cannot
-// be empty). `checksums`: WriterOptions::checksums.
+// be empty). `checksums`: WriterOptions::checksums (a caller that does not pass it gets them).
 void write_fixed(hid_t group, const std::string& name, hid_t file_type, hid_t mem_type,
                  std::span<const hsize_t> dims, const void* data, const std::string& units,
                  const std::string& description, const std::string& path,
