@@ -134,6 +134,8 @@ dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
 
 # --- issue 9: checksums on the raw data, dem verify, --resume refusing damaged files ---
+dem_add_test(test_run_file_check test_main.cpp test_run_file_check.cpp)
+target_link_libraries(test_run_file_check PRIVATE HDF5::HDF5)  # writes a foreign HDF5 file
 # A short paper run with snapshots; copies of it are damaged one byte at a time
 # (tests/check_checksums.py: the byte is found from the dataset's own storage address).
 set(DEM_CHECKSUMS_RUN ${CMAKE_CURRENT_BINARY_DIR}/checksums_paper.h5)
