@@ -58,7 +58,7 @@ if(NOT DEM_PYTHON_H5PY EQUAL 0)
 endif()
 set(DEM_PAPER_SHORT ${CMAKE_CURRENT_BINARY_DIR}/paper_short.h5)
 add_test(NAME paper_scene_short_run
-         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --out ${DEM_PAPER_SHORT})
+         COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05 --quiet --force --out ${DEM_PAPER_SHORT})
 set_tests_properties(paper_scene_short_run PROPERTIES FIXTURES_SETUP paper_short)
 add_test(NAME paper_scene_short_run_h5py
          COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_paper_run.py ${DEM_PAPER_SHORT})
@@ -117,7 +117,7 @@ endif()
 foreach(case binary_collision jkr_head_on wall_bounce)
   set(out ${CMAKE_CURRENT_BINARY_DIR}/${case}.h5)
   add_test(NAME scene_${case}_run
-           COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/${case}.toml --quiet --out ${out})
+           COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/${case}.toml --quiet --force --out ${out})
   set_tests_properties(scene_${case}_run PROPERTIES FIXTURES_SETUP scene_${case})
   add_test(NAME scene_${case}_check
            COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_validation_runs.py ${case} ${out})
@@ -126,12 +126,76 @@ endforeach()
 # The bed without cohesion runs (and, in-process, builds no JKR term: test_dynamics).
 add_test(NAME scene_paper_no_cohesion_run
          COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper_no_cohesion.toml --set run.periods=0.01 --quiet
-                 --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
+                 --force --out ${CMAKE_CURRENT_BINARY_DIR}/paper_no_cohesion.h5)
 
 # Integrators against the ARKODE reference (the problem set lives in tools/, shared with
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: python reader (python/dem_h5) and examples/ ---
+execute_process(COMMAND ${DEM_PYTHON} -c "import pandas, networkx" RESULT_VARIABLE DEM_PYTHON_PANDAS OUTPUT_QUIET ERROR_QUIET)
+if(NOT DEM_PYTHON_PANDAS EQUAL 0)
+  message(FATAL_ERROR "${DEM_PYTHON} cannot import pandas and networkx (Debian packages python3-pandas, python3-networkx)")
+endif()
+# Two short runs of the paper's scene with snapshots and 51 samples: at phi = 17 (the first
+# shock breaks bonds: 62 ruptures) and at phi = 0.01 (27 ruptures), so that bonds_at() is
+# checked on ruptures as well as formations.
+set(DEM_PYTHON_RUN_ARGS run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05
+    --set output.snapshot_interval=1e-4 --set output.series_interval=1e-5 --quiet --force)
+set(DEM_PYTHON_RUN ${CMAKE_CURRENT_BINARY_DIR}/python_reader.h5)
+set(DEM_PYTHON_RUN_PHI ${CMAKE_CURRENT_BINARY_DIR}/python_reader_phi0.01.h5)
+add_test(NAME python_reader_run COMMAND dem ${DEM_PYTHON_RUN_ARGS} --out ${DEM_PYTHON_RUN})
+add_test(NAME python_reader_run_phi COMMAND dem ${DEM_PYTHON_RUN_ARGS} --set vibration.phi=0.01 --out ${DEM_PYTHON_RUN_PHI})
+set_tests_properties(python_reader_run python_reader_run_phi PROPERTIES FIXTURES_SETUP python_reader)
+# Every dataset and attribute through dem_h5 against h5py, the nearest snapshot, bonds_at()
+# against a replay of the events and /series/bond_count. No __pycache__ in the source tree.
+add_test(NAME python_reader_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_python_reader.py ${DEM_PYTHON_RUN} ${DEM_PYTHON_RUN_PHI})
+# Every script of examples/ on the run, its output checked (PNG size read back).
+add_test(NAME python_examples_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_examples.py ${DEM_PYTHON_RUN}
+                 ${CMAKE_CURRENT_BINARY_DIR}/python_examples)
+set_tests_properties(python_reader_check python_examples_check PROPERTIES FIXTURES_REQUIRED python_reader
+                     ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+
+# --- issue 9: the command line (dem run / bench / study), batch log, --version, install ---
+# test_cli reads run files back (the batch log against /series) and knows the version.
+target_link_libraries(test_cli PRIVATE HDF5::HDF5)
+target_compile_definitions(test_cli PRIVATE DEM_PROJECT_VERSION="${PROJECT_VERSION}")
+# The installed dem: `cmake --install` into a prefix under the build tree, then the cases that
+# run dem from an empty folder again with that binary (it must find share/dem by itself).
+set(DEM_INSTALL_PREFIX ${CMAKE_CURRENT_BINARY_DIR}/install_prefix)
+add_test(NAME cli_install COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_INSTALL_PREFIX})
+add_test(NAME cli_install_run COMMAND ${CMAKE_COMMAND} --install ${PROJECT_BINARY_DIR} --prefix ${DEM_INSTALL_PREFIX})
+set_tests_properties(cli_install PROPERTIES FIXTURES_SETUP dem_install_clean)
+set_tests_properties(cli_install_run PROPERTIES FIXTURES_SETUP dem_installed FIXTURES_REQUIRED dem_install_clean)
+add_test(NAME cli_installed COMMAND test_cli "--test-case=*work from an empty folder*,*--version*")
+set_tests_properties(cli_installed PROPERTIES FIXTURES_REQUIRED dem_installed
+                     ENVIRONMENT "DEM_EXE=${DEM_INSTALL_PREFIX}/bin/dem;DEM_SOURCE_DIR=${PROJECT_SOURCE_DIR};DEM_EXPECT_DATA=${DEM_INSTALL_PREFIX}/share/dem")
+
+# --- issue 9: scene input (overrides, messages) and particle imports ---
+# A bed poured and settled by LAMMPS itself (tests/data/lammps/settle_bed.in, units si, atom
+# style sphere, write_data), imported by `dem run` through particles.from_file; with a CSV
+# file and malformed files of each kind (tests/check_particle_import.py, h5py).
+find_program(DEM_LMP lmp REQUIRED)  # Debian package lammps (tools/setup.sh)
+set(DEM_IMPORT_DIR ${CMAKE_CURRENT_BINARY_DIR}/particle_import)
+file(MAKE_DIRECTORY ${DEM_IMPORT_DIR})
+add_test(NAME particle_import_lammps_bed
+         COMMAND ${CMAKE_COMMAND} -E env OMP_NUM_THREADS=1
+                 ${DEM_LMP} -in ${CMAKE_CURRENT_SOURCE_DIR}/data/lammps/settle_bed.in
+                 -var out ${DEM_IMPORT_DIR}/bed.data -log none -screen none)
+set_tests_properties(particle_import_lammps_bed PROPERTIES FIXTURES_SETUP lammps_bed
+                     WORKING_DIRECTORY ${DEM_IMPORT_DIR})
+add_test(NAME particle_import_check
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_particle_import.py $<TARGET_FILE:dem>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/data/lammps/bed_import.toml ${DEM_IMPORT_DIR}/bed.data
+                 ${DEM_IMPORT_DIR}/work)
+set_tests_properties(particle_import_check PROPERTIES FIXTURES_REQUIRED lammps_bed)
+# The phi attribute of a run file is vibration.phi as given (17.0, not 16.999999999999996).
+add_test(NAME phi_attribute_as_given
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_phi_attribute.py $<TARGET_FILE:dem>
+                 ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${CMAKE_CURRENT_BINARY_DIR}/phi_attribute)
 
 # --- issue 9: checksums on the raw data, dem verify, --resume refusing damaged files ---
 dem_add_test(test_run_file_check test_main.cpp test_run_file_check.cpp)
@@ -142,7 +206,7 @@ set(DEM_CHECKSUMS_RUN ${CMAKE_CURRENT_BINARY_DIR}/checksums_paper.h5)
 set(DEM_CHECKSUMS_WORK ${CMAKE_CURRENT_BINARY_DIR}/checksums_work)
 add_test(NAME checksums_paper_run
          COMMAND dem run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.02
-                 --set output.snapshot_interval=1e-4 --quiet --out ${DEM_CHECKSUMS_RUN})
+                 --set output.snapshot_interval=1e-4 --quiet --force --out ${DEM_CHECKSUMS_RUN})
 set_tests_properties(checksums_paper_run PROPERTIES FIXTURES_SETUP checksums_run)
 set(DEM_CHECKSUMS_CASES intact layout input older)
 foreach(dataset /series/t /events/t /snapshots/000001/position)
