@@ -210,6 +210,9 @@ int checksum_cost(const BenchRequest& request) {
                 *std::max_element(wall[off].begin(), wall[off].end()), median(cpu[off]), median(writer_cpu[off]),
                 static_cast<double>(bytes[off]) / 1e6);
   std::printf("wall s, CPU s, writer CPU s: medians over the runs; CPU s is dem's and its writer's together\n");
+  std::printf("every run in order (wall s):");
+  for (const auto& [off, seconds] : order) std::printf(" %s %.3f", off ? "off" : "on", seconds);
+  std::printf("\n");
   std::printf("wall time ratio, with / without checksums (medians): %.4f\n", median(wall[0]) / median(wall[1]));
   // Runs 2k and 2k + 1 are one with and one without (on, off, off, on, ...): the ratio of
   // each such pair sees the load of its few seconds only.
