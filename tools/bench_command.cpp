@@ -1,14 +1,23 @@
-// `dem bench`: speed of the fixed-step engine on the paper's scene. Prints figures; it
+// `dem bench`: speed of the fixed-step engine on the paper's scene (or, with
+// --checksum-cost, what the file's checksums cost a run). Prints figures; it
 // checks nothing (tests do that). Every case runs in this one process, so ratios between
 // cases are measured under the same machine load.
+#include <fcntl.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <fmt/format.h>
 #include <memory>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "commands.hpp"
@@ -103,9 +112,133 @@ void print(const CaseResult& r) {
               r.contacts_per_particle, r.peak_rss_mb);
 }
 
+// stdout to /dev/null while it lives: run_command's summary would bury the bench's table.
+class QuietStdout {
+ public:
+  QuietStdout() {
+    std::fflush(stdout);
+    saved_ = ::dup(STDOUT_FILENO);
+    const int null = ::open("/dev/null", O_WRONLY);
+    if (null >= 0) {
+      ::dup2(null, STDOUT_FILENO);
+      ::close(null);
+    }
+  }
+  ~QuietStdout() {
+    std::fflush(stdout);
+    if (saved_ >= 0) {
+      ::dup2(saved_, STDOUT_FILENO);
+      ::close(saved_);
+    }
+  }
+  QuietStdout(const QuietStdout&) = delete;
+  QuietStdout& operator=(const QuietStdout&) = delete;
+
+ private:
+  int saved_ = -1;
+};
+
+// CPU time (user + system) of this process (RUSAGE_SELF) or of its reaped children.
+double cpu_s(int who) {
+  rusage usage{};
+  getrusage(who, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// `dem bench --checksum-cost`: the scene run by run_command exactly as `dem run` runs it
+// (writer process, a sample and flush every series interval, checkpoints), with a snapshot at
+// every sample, once with the checksums and once without, `windows` times each, in the order
+// on, off, off, on, ... so that a drift of the machine's load cancels. Wall time is what a
+// user waits, but on a shared machine it varies by tens of percent from run to run; CPU time
+// (this process plus the writer, which is reaped inside run_command) varies much less; the
+// writer's CPU time alone is where the checksums are computed.
+int checksum_cost(const BenchRequest& request) {
+  std::vector<std::string> overrides = {"run.periods=0.1", "output.snapshot_interval=1e-4"};
+  overrides.insert(overrides.end(), request.overrides.begin(), request.overrides.end());  // later ones win
+  std::error_code ec;
+  std::string dir = (std::filesystem::temp_directory_path(ec) / "dem-bench-XXXXXX").string();
+  if (::mkdtemp(dir.data()) == nullptr) {
+    std::fprintf(stderr, "dem bench: cannot create a directory for the runs' files: %s\n", std::strerror(errno));
+    return 1;
+  }
+  std::printf("dem bench --checksum-cost: dem run %s", request.scene_path.c_str());
+  for (const std::string& o : overrides) std::printf(" --set %s", o.c_str());
+  std::printf(", %d runs with checksums and %d without, interleaved (on, off, off, on, ...)\n", request.windows,
+              request.windows);
+  std::vector<double> wall[2], cpu[2], writer_cpu[2];  // [0] with checksums, [1] without
+  std::vector<std::pair<int, double>> order;             // (off, wall s) of every run, in order
+  int status = 0;
+  for (int k = 0; k < 2 * request.windows && status == 0; ++k) {
+    const int off = (k % 4 == 1 || k % 4 == 2) ? 1 : 0;
+    RunRequest run;
+    run.scene_path = request.scene_path;
+    run.overrides = overrides;
+    run.output_path = dir + (off ? "/off.h5" : "/on.h5");
+    run.progress = false;
+    run.batch_log = false;
+    run.force = true;  // each case rewrites its own file
+    run.checksums = off == 0;
+    const double self_before = cpu_s(RUSAGE_SELF), writer_before = cpu_s(RUSAGE_CHILDREN);
+    const auto start = std::chrono::steady_clock::now();
+    {
+      QuietStdout quiet;
+      status = run_command(run);
+    }
+    wall[off].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    order.emplace_back(off, wall[off].back());
+    writer_cpu[off].push_back(cpu_s(RUSAGE_CHILDREN) - writer_before);
+    cpu[off].push_back(cpu_s(RUSAGE_SELF) - self_before + writer_cpu[off].back());
+  }
+  std::uintmax_t bytes[2] = {std::filesystem::file_size(dir + "/on.h5", ec), std::filesystem::file_size(dir + "/off.h5", ec)};
+  std::filesystem::remove_all(dir, ec);
+  if (status != 0) {
+    std::fprintf(stderr, "dem bench: a run failed (exit status %d)\n", status);
+    return 1;
+  }
+  std::printf("%-18s %10s %10s %10s %10s %13s %10s\n", "case", "wall s", "min s", "max s", "CPU s", "writer CPU s",
+              "file MB");
+  for (int off = 0; off < 2; ++off)
+    std::printf("%-18s %10.3f %10.3f %10.3f %10.3f %13.4f %10.3f\n", off ? "without checksums" : "with checksums",
+                median(wall[off]), *std::min_element(wall[off].begin(), wall[off].end()),
+                *std::max_element(wall[off].begin(), wall[off].end()), median(cpu[off]), median(writer_cpu[off]),
+                static_cast<double>(bytes[off]) / 1e6);
+  std::printf("wall s, CPU s, writer CPU s: medians over the runs; CPU s is dem's and its writer's together\n");
+  std::printf("every run in order (wall s):");
+  for (const auto& [off, seconds] : order) std::printf(" %s %.3f", off ? "off" : "on", seconds);
+  std::printf("\n");
+  std::printf("wall time ratio, with / without checksums (medians): %.4f\n", median(wall[0]) / median(wall[1]));
+  // Runs 2k and 2k + 1 are one with and one without (on, off, off, on, ...): the ratio of
+  // each such pair sees the load of its few seconds only.
+  std::vector<double> pair_ratios;
+  for (std::size_t k = 0; k < order.size(); k += 2)
+    pair_ratios.push_back(order[k].first == 0 ? order[k].second / order[k + 1].second
+                                              : order[k + 1].second / order[k].second);
+  std::printf("wall time ratio, with / without checksums (median over %zu adjacent pairs): %.4f\n",
+              pair_ratios.size(), median(pair_ratios));
+  std::printf("wall time ratio, with / without checksums (fastest runs): %.4f\n",
+              *std::min_element(wall[0].begin(), wall[0].end()) / *std::min_element(wall[1].begin(), wall[1].end()));
+  std::printf("CPU time ratio, with / without checksums (medians): %.4f\n", median(cpu[0]) / median(cpu[1]));
+  const double checksum_cpu = median(writer_cpu[0]) - median(writer_cpu[1]);
+  std::printf("writer CPU time, with - without checksums (medians): %.4f s per run\n", checksum_cpu);
+  // The checksums are the only work that differs, all of it in the writer; even if the run
+  // waited for every bit of it (it does not: the writer works while dem computes), the run
+  // would be slower by at most this share.
+  std::printf("slowdown bound, writer CPU difference / CPU time without checksums: %.3f%%\n",
+              100.0 * checksum_cpu / median(cpu[1]));
+  return 0;
+}
+
 }  // namespace
 
 int bench_command(const BenchRequest& request) {
+  if (request.checksum_cost) return checksum_cost(request);
   Scene paper, large;
   try {
     paper = load_scene_file(request.scene_path, request.overrides);

@@ -17,8 +17,16 @@ struct RunRequest {
   double checkpoint_every_s = 60.0;    // --checkpoint-every: wall seconds between checkpoints (0: off)
   bool progress = true;                // a progress line when stderr is a terminal
   bool batch_log = true;               // the batch log on stdout when it is not a terminal
+  bool checksums = true;               // WriterOptions::checksums; off only in dem bench --checksum-cost
 };
 int run_command(const RunRequest& request);
+
+struct VerifyRequest {
+  std::string path;  // the run file
+};
+// Reads the file whole, every checksum checked: 0 if it reads, 1 if it is damaged, 2 if it is
+// not a dem run file (docs/output.md, "Checksums and dem verify").
+int verify_command(const VerifyRequest& request);
 
 struct BenchRequest {
   std::string scene_path;              // the paper's scene (dem_main: dem's paper.toml by default)
@@ -27,6 +35,9 @@ struct BenchRequest {
   int windows = 5;                     // timed windows per case
   unsigned long long steps_per_window = 600;  // steps per window (every case the same)
   bool large_bed = true;               // also the 64 x 64 x 64 bed
+  // Instead: the cost of the file's checksums, `dem run` of the scene with and without them,
+  // `windows` runs each (docs/performance.md).
+  bool checksum_cost = false;
 };
 int bench_command(const BenchRequest& request);
 

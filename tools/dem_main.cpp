@@ -1,4 +1,4 @@
-// The `dem` program: dem run | bench | study | export. See docs/ and `dem --help`.
+// The `dem` program: dem run | verify | export | bench | study. See docs/ and `dem --help`.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <optional>
@@ -44,6 +44,12 @@ int main(int argc, char** argv) {
         return CLI::detail::lexical_cast(text, value) && value > 0.0 ? std::string() : "must be a number > 0, not " + text;
       },
       "> 0");
+  dem::VerifyRequest verify;
+  CLI::App* verify_cmd = app.add_subcommand(
+      "verify", "Read a run file back whole, every checksum checked: exit 0 if it reads, 1 if damaged, 2 if not a "
+                "dem run file (docs/output.md)");
+  verify_cmd->add_option("file", verify.path, "The run file")->type_name("RUN.h5")->required();
+
   dem::BenchRequest bench;
   bool small_only = false;
   CLI::App* bench_cmd = app.add_subcommand("bench", "Speed of the fixed-step engine on the paper's scene");
@@ -54,6 +60,9 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")
       ->capture_default_str()->check(CLI::Range(1ull, 1000000000ull));
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
+  bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
+                      "Instead: `dem run` of the scene with its full output, with and without checksums, --windows "
+                      "runs each, interleaved");
 
   dem::StudyRequest study;
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");
@@ -144,6 +153,7 @@ int main(int argc, char** argv) {
     run.batch_log = !quiet;
     return dem::run_command(run);
   }
+  if (*verify_cmd) return dem::verify_command(verify);
   if (*breakage_cmd) {
     for (int k = 0; k < argc; ++k) breakage.command_line += (k ? " " : "") + std::string(argv[k]);
     from_data(breakage_scene, breakage.scene_path, "paper.toml", true);

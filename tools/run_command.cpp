@@ -22,6 +22,7 @@
 #include "dem/integrators/integrator.hpp"
 #include "dem/integrators/multirate.hpp"
 #include "dem/integrators/run_loop.hpp"
+#include "dem/io/run_file_check.hpp"
 #include "dem/io/run_writer.hpp"
 #include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
@@ -162,7 +163,7 @@ int run_command(const RunRequest& request) {
   std::unique_ptr<WriterProcess> writer;
   auto start_writer = [&] {  // before the System exists (see WriterProcess())
     try {
-      writer = std::make_unique<WriterProcess>();
+      writer = std::make_unique<WriterProcess>(WriterOptions{.checksums = request.checksums});
     } catch (const std::exception& e) {
       std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
       return false;
@@ -194,14 +195,15 @@ int run_command(const RunRequest& request) {
           return 2;
         }
       }
-      // Read first in a child: a file damaged by a kill of its writer can crash HDF5.
+      // Read whole first, in a child: a file damaged by a kill of its writer can crash HDF5,
+      // and damaged raw data shows only when its chunk is read (its checksum fails).
       auto refuse = [&](const std::string& problem) {
         const bool locked = problem.find("unable to lock file") != std::string::npos;
         std::fprintf(stderr, "dem: cannot resume %s: %s%s\n", output_path.c_str(), problem.c_str(),
                      locked ? " (is a dem run still writing it?)" : "");
         return 2;
       };
-      if (const auto problem = read_problem_in_child(output_path, false)) return refuse(*problem);
+      if (const auto problem = check_run_file_in_child(output_path).problem) return refuse(problem->text());
       if (!log_path_usable()) return 2;
       try {
         file = read_run_file(output_path);
