@@ -107,39 +107,44 @@ void Hybrid::classify(const System& system, double d_interval) {
 
 std::uint64_t Hybrid::advance_to(System& system, double t_target, std::uint64_t max_steps) {
   const double base = settings_.base_step_s;
-  const double allowance = 1e-6 * base;
+  const double absorption = kLandingAbsorption * base;
   std::uint64_t steps = 0;
-  while (steps < max_steps && t_target - system.time() > allowance) {
-    const double remaining = t_target - system.time();
-    const auto interval_steps = static_cast<std::uint64_t>(
-        std::min<double>({static_cast<double>(hybrid_.max_interval_steps), static_cast<double>(max_steps - steps),
-                          std::floor(remaining / base)}));
-    if (interval_steps < 2) {  // too short for an interval: ordinary multirate steps
+  while (steps < max_steps && system.time() < t_target) {
+    const double t_start = system.time();
+    const std::uint64_t limit =
+        std::min<std::uint64_t>(static_cast<std::uint64_t>(hybrid_.max_interval_steps), max_steps - steps);
+    // The interval: `limit` base steps, or up to the target when that is nearer (its last
+    // step shortened to land there; the certificates are for the interval's actual length).
+    const bool lands = t_target - t_start <= static_cast<double>(limit) * base + absorption;
+    const double d = lands ? t_target - t_start : static_cast<double>(limit) * base;
+    if (d < 2.0 * base) {  // too short for an interval: ordinary multirate steps
       steps += Multirate::advance_to(system, t_target, max_steps - steps);
       continue;
     }
-    const double d = static_cast<double>(interval_steps) * base;
     classify(system, d);
     if (static_cast<double>(free_list_.size()) < hybrid_.min_free_fraction * static_cast<double>(free_.size())) {
       was_free_.clear();
-      steps += Multirate::advance_to(system, system.time() + d, interval_steps);
+      steps += Multirate::advance_to(system, t_target, limit);
       continue;
     }
     // Step the active particles over the interval (velocity Verlet macro steps with merged
     // kicks, JKR sub-stepping inside), the free ones wait.
-    const double t_start = system.time();
     system.restrict_to(active_);
     std::uint64_t taken = 0;
-    double opening_kick = 0.5 * base;
-    while (taken < interval_steps) {
-      macro_step(system, opening_kick, base);
+    double closing_kick = 0.0;
+    for (;;) {
+      const double t = system.time();
+      const bool last = lands && t + base >= t_target - absorption;
+      const double h = last ? t_target - t : base;
+      macro_step(system, closing_kick + 0.5 * h, h, last ? t_target : t + h);
       ++taken;
-      if (system.rebuild_pending()) break;
-      opening_kick = base;
+      closing_kick = 0.5 * h;
+      if (last || taken == limit || system.rebuild_pending()) break;
     }
-    system.kick(0.5 * base);
+    system.kick(closing_kick);
+    // The free particles: the exact ballistic solution over the elapsed time (to the target
+    // exactly when the interval landed on it).
     const double elapsed = system.time() - t_start;
-    // The free particles: the exact ballistic solution over the elapsed time.
     ParticleArrays& p = system.particles();
     const Vec3 g = system.gravity();
     for (const std::uint32_t i : free_list_) {

@@ -151,7 +151,7 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
   return hi;
 }
 
-void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
+void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, double t_end_s) {
   ParticleArrays& particles = system.particles();
   collect_active_pairs(system, interval_s);
   graph::BondNetwork& bonds = *system.bonds();
@@ -217,6 +217,9 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
   const double error_scale = settings_.tolerance * range;
   if (step_s_ <= 0.0) step_s_ = std::min(interval_s, 1e-9);  // the controller corrects it at once
   double t = 0.0;
+  // The time of a point t in the interval; its end is t_end (what the macro step sets the
+  // system's time to), so that an event there is not an ulp past it.
+  auto at = [&](double t_in) { return t_in == interval_s ? t_end_s : t0_s + t_in; };
   std::vector<std::size_t>& event_pairs = event_pairs_;
   while (interval_s - t > 0.0) {
     double h = std::min(step_s_, interval_s - t);
@@ -293,11 +296,11 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
       const ActivePair& p = pairs_[q];
-      record(p, t0_s + t, p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
+      record(p, at(t), p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
                                                             : graph::BondEventKind::formed);
       changed = true;
     }
-    changed |= apply_state_conditions(t0_s + t);
+    changed |= apply_state_conditions(at(t));
     if (changed) accelerations(x_, v_, a_);
 
     // Loading history of the bonds, and the overlap bound.

@@ -45,7 +45,7 @@ double Multirate::choose_macro_step(const System& system) const {
   return std::clamp(std::min(0.5 * free_time, skin_time), base, h_max);
 }
 
-void Multirate::macro_step(System& system, double opening_kick, double h) {
+void Multirate::macro_step(System& system, double opening_kick, double h, double t_end) {
   ParticleArrays& p = system.particles();
   const auto& cohesive = system.cohesive_particles();
   cohesive_start_.resize(cohesive.size());
@@ -55,10 +55,10 @@ void Multirate::macro_step(System& system, double opening_kick, double h) {
   if (!cohesive.empty()) {
     // The cohesive particles move under the JKR forces instead of drifting.
     for (std::size_t c = 0; c < cohesive.size(); ++c) p.position[cohesive[c]] = cohesive_start_[c];
-    substepper_.integrate(system, t0, h);
+    substepper_.integrate(system, t0, h, t_end);
     for (const std::uint32_t i : cohesive) rebuild_due = rebuild_due || system.displaced_beyond_skin(i);
   }
-  system.set_time(t0 + h);
+  system.set_time(t_end);
   system.finish_drift(rebuild_due);
   system.compute_forces(System::Forces::without_cohesive);
   ++stats_.macro_steps;
@@ -102,24 +102,22 @@ double Multirate::step(System& system) {
 }
 
 std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64_t max_steps) {
-  // A remainder below this is round-off, not a step to take.
-  const double allowance = 1e-6 * settings_.base_step_s;
-  auto remaining = [&] { return t_target - system.time(); };
-  if (max_steps == 0 || remaining() <= allowance) return 0;
+  // The step that would end within this of the target (or past it) lands on the target.
+  const double landing_from = t_target - kLandingAbsorption * settings_.base_step_s;
   std::uint64_t steps = 0;
-  double h = std::min(next_step_s_, remaining());
-  double opening_kick = 0.5 * h;
-  for (;;) {
-    macro_step(system, opening_kick, h);
+  double closing_kick = 0.0;  // the previous step's closing half kick, merged into the next opening one
+  while (steps < max_steps && system.time() < t_target) {
+    const double t = system.time();
+    const bool lands = t + next_step_s_ >= landing_from;
+    const double h = lands ? t_target - t : next_step_s_;
+    macro_step(system, closing_kick + 0.5 * h, h, lands ? t_target : t + h);
     ++steps;
+    // Chosen from the state, not from h: after a shortened step the usual step returns.
     next_step_s_ = choose_macro_step(system);
-    if (steps == max_steps || remaining() <= allowance) {
-      system.kick(0.5 * h);  // the block's closing half kick
-      return steps;
-    }
-    const double next = std::min(next_step_s_, remaining());
-    opening_kick = 0.5 * (h + next);  // this step's closing half kick merged with the next's opening one
-    h = next;
+    closing_kick = 0.5 * h;
   }
+  if (steps > 0) system.kick(closing_kick);  // the block's closing half kick
+  return steps;
 }
+
 }  // namespace dem

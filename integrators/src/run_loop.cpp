@@ -1,8 +1,6 @@
 // The run layer (dem/integrators/run_loop.hpp).
 #include "dem/integrators/run_loop.hpp"
 
-#include <algorithm>
-
 #include "dem/integrators/integrator.hpp"
 #include "dem/system.hpp"
 
@@ -24,18 +22,22 @@ void RunLoop::take_sample() {
   ++position_.samples_taken;
 }
 
+double RunLoop::next_sample_time() const {
+  const double grid = static_cast<double>(position_.samples_taken) * sample_interval_s_;
+  return grid < end_time_s_ * (1.0 - 1e-12) ? grid : end_time_s_;
+}
+
 RunLoop::Step RunLoop::advance(std::uint64_t max_steps) {
-  const double next_sample = static_cast<double>(position_.samples_taken) * sample_interval_s_;
-  if (integrator_.advance_to(system_, std::min(next_sample, end_time_s_), max_steps) == 0) {
-    // Nothing left to do: the end time is reached.
+  const double target = next_sample_time();
+  integrator_.advance_to(system_, target, max_steps);
+  if (system_.time() < target) return Step::advanced;  // max_steps taken on the way
+  // On the target (exactly: advance_to sets the time to it), or past it on entry.
+  if (target == end_time_s_) {
     if (!at_sample()) take_sample();
     return Step::finished;
   }
-  if (system_.time() >= next_sample * (1.0 - 1e-12)) {
-    take_sample();
-    return Step::sampled;
-  }
-  return Step::advanced;
+  take_sample();
+  return Step::sampled;
 }
 
 void RunLoop::run_to_end(std::uint64_t steps_per_call) {

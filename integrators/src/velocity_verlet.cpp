@@ -21,45 +21,51 @@ void Integrator::load_state(const StateRecord& r) {
   stats_.force_evaluations = r.count("force_evaluations");
 }
 
-// Time is t0 + n h: the start time and the step count (macro_steps) carry it on exactly.
+// Time is t_a + n h: the last time landed on and the whole steps since carry it on exactly.
 void VelocityVerlet::save_state(StateRecord& r) const {
   Integrator::save_state(r);
   r.set("step", step_s_, "s");
   r.set("start_time", start_time_s_, "s");
+  r.set("steps_since_start", steps_since_start_);
 }
 
 void VelocityVerlet::load_state(const StateRecord& r) {
   Integrator::load_state(r);
   if (r.real("step") != step_s_) throw std::runtime_error("checkpoint: the time step differs from the scene's");
   start_time_s_ = r.real("start_time");
-}
-
-std::uint64_t Integrator::advance_to(System& system, double t_target, std::uint64_t max_steps) {
-  std::uint64_t steps = 0;
-  while (steps < max_steps && system.time() < t_target - 1e-6 * next_step_size()) {
-    step(system);
-    ++steps;
-  }
-  return steps;
+  // A checkpoint of a dem that did not land on targets: time was start_time + macro_steps * step.
+  steps_since_start_ = r.has("steps_since_start") ? r.count("steps_since_start") : stats_.macro_steps;
 }
 
 double VelocityVerlet::step(System& system) { return advance_to(system, INFINITY, 1) ? step_s_ : 0.0; }
 
 std::uint64_t VelocityVerlet::advance_to(System& system, double t_target, std::uint64_t max_steps) {
   const double h = step_s_;
+  // The step whose whole-step end would reach this lands on the target instead.
+  const double landing_from = t_target - kLandingAbsorption * h;
   std::uint64_t steps = 0;
-  double opening_kick = 0.5 * h;  // the first step of the block opens with a half kick
-  while (steps < max_steps && system.time() < t_target - 1e-6 * h) {
-    system.finish_drift(system.kick_drift(opening_kick, h));
+  double closing_kick = 0.0;  // the previous step's closing half kick, merged into the next opening one
+  while (steps < max_steps && system.time() < t_target) {
+    const double whole_step_end = start_time_s_ + static_cast<double>(steps_since_start_ + 1) * h;
+    const bool lands = whole_step_end >= landing_from;  // the one test per step for the target
+    const double step = lands ? t_target - system.time() : h;
+    system.finish_drift(system.kick_drift(closing_kick + 0.5 * step, step));
     ++stats_.macro_steps;
-    system.set_time(start_time_s_ + static_cast<double>(stats_.macro_steps) * h);
+    if (lands) {  // on the target exactly: the whole steps count from here
+      start_time_s_ = t_target;
+      steps_since_start_ = 0;
+      system.set_time(t_target);
+    } else {
+      ++steps_since_start_;
+      system.set_time(whole_step_end);
+    }
     system.compute_forces();
     stats_.particle_steps += system.particles().size();
     ++stats_.force_evaluations;
     ++steps;
-    opening_kick = h;  // the next step's half kick merges with this one's closing half kick
+    closing_kick = 0.5 * step;
   }
-  if (steps > 0) system.kick(0.5 * h);  // the block's closing half kick
+  if (steps > 0) system.kick(closing_kick);  // the block's closing half kick
   return steps;
 }
 

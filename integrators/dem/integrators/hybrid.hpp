@@ -2,7 +2,9 @@
 // The hybrid event-driven / time-driven integrator (integrator.kind = "hybrid"): the
 // multirate scheme plus an event-driven path for particles in free flight.
 //
-// Time advances in intervals of up to `max_interval_steps` base steps. At the start of an
+// Time advances in intervals of up to `max_interval_steps` base steps; the interval that
+// reaches the target of advance_to (a sample time, the end) is cut to end on it exactly (its
+// last macro step shortened, the ballistic flights as long as the interval). At the start of an
 // interval of length D every particle that provably meets nothing before t + D is
 // certified free:
 //   - no contact now; for a neighbour-list pair of two free particles the gap exceeds

@@ -16,6 +16,10 @@
 
 namespace dem {
 
+// A remainder up to this fraction of the (base) step beyond a whole step is absorbed into
+// that step when landing on a target (advance_to): round-off, not a step worth taking.
+inline constexpr double kLandingAbsorption = 1e-6;
+
 struct IntegratorStats {
   std::uint64_t macro_steps = 0;
   std::uint64_t particle_steps = 0;  // particles advanced, summed over steps (the cost unit)
@@ -29,12 +33,14 @@ class Integrator {
   // Advance the system by one macro step; returns the step taken (s). The system's
   // forces are consistent with its state on entry and on return.
   virtual double step(System& system) = 0;
-  // Advance until the system's time reaches t_target, doing at most max_steps; returns the
-  // steps taken. A fixed step takes whole steps (the last one ends at or just past the
-  // target, within a round-off allowance of 1e-6 step); an adaptive integrator shortens its
-  // last step to land on the target. Integrators may do this faster than repeated step()
-  // calls (velocity Verlet merges the half kicks of consecutive steps).
-  virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps);
+  // Advance until the system's time is t_target, doing at most max_steps; returns the steps
+  // taken (0 when the time is already at or past t_target). The last step is shortened so
+  // that it ends on t_target, and the system's time is then set to t_target itself (not
+  // t + h with its rounding): samples and end times land on their grid bit for bit. A
+  // remainder of at most 1e-6 (base) step beyond a whole step is absorbed into that step,
+  // rather than taken as a step of round-off length. Integrators may do this faster than
+  // repeated step() calls (velocity Verlet merges the half kicks of consecutive steps).
+  virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) = 0;
   // The step the integrator would take next (s).
   virtual double next_step_size() const = 0;
   const IntegratorStats& stats() const { return stats_; }

@@ -47,8 +47,9 @@ class JkrSubstepper {
   // Advances the cohesive particles from their positions at t0 over [t0, t0 + H]: those in
   // an active JKR pair (bonded, or unbonded and able to touch within H) under the JKR forces
   // alone, the others by drifting. Records bond events in the system's bond network and
-  // keeps the JKR terms' pair states consistent with it.
-  void integrate(System& system, double t0_s, double interval_s);
+  // keeps the JKR terms' pair states consistent with it; an event at the interval's end is
+  // dated t_end (the macro step's end time as the system will hold it: t0 + H up to rounding).
+  void integrate(System& system, double t0_s, double interval_s, double t_end_s);
 
   const JkrSubstepperStats& stats() const { return stats_; }
   // Checkpoints: the carried sub-step and the statistics (entries prefixed "jkr_").

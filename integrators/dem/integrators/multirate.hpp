@@ -9,7 +9,8 @@
 // One macro step: v += (H/2)(F_slow/m + g) for all particles; the cohesive particles move
 // under the JKR forces over [t, t + H] (sub-stepped), every other particle drifts
 // x += H v; F_slow at the new positions; v += (H/2)(F_slow/m + g). Consecutive half kicks
-// are merged as in velocity Verlet.
+// are merged as in velocity Verlet. The macro step that reaches a target of advance_to (a
+// sample time, the end) is shortened to end on it; the next one is chosen as usual.
 //
 // Macro step: the base step (integrator.dt, default t_c/50) while any linear contact is
 // active; when none is, the step grows up to integrator.max_dt but stays below half the
@@ -49,8 +50,10 @@ class Multirate : public Integrator {
  protected:
   // The macro step to take from the system's current state.
   double choose_macro_step(const System& system) const;
-  // One macro step of length h with opening kick `opening_kick`, forces recomputed at the end.
-  void macro_step(System& system, double opening_kick, double h);
+  // One macro step of length h with opening kick `opening_kick`, forces recomputed at the
+  // end, where the system's time is set to t_end (t + h, or the target a shortened step
+  // lands on, exactly).
+  void macro_step(System& system, double opening_kick, double h, double t_end);
 
   MultirateSettings settings_;
   JkrSubstepper substepper_;

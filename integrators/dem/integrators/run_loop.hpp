@@ -3,10 +3,13 @@
 // the bond events since the previous one handed to observers (the HDF5 writer of `dem run`,
 // the accumulators of `dem study breakage`, tests). One loop for every caller.
 //
-// Samples fall at the first step at or after k * interval (k = 0, 1, ...) and at the end
-// time; a fixed step may end up to one step past a sample time or the end. Before each sample
-// the speeds are checked (System::check_speeds: an energy blow-up stops the run with a
-// NumericalError naming the particle and the time).
+// Samples fall exactly at t_k = k * interval (k = 0, 1, ...; the product, not a sum of
+// intervals) and at the end time: the integrator's step that reaches one is shortened to
+// end on it and the system's time is set to it (Integrator::advance_to), so /series/t is
+// the grid bit for bit and the run ends at the end time bit for bit. A grid time within
+// 1e-12 (relative) of the end time is the end time: one sample there, not two an ulp
+// apart. Before each sample the speeds are checked (System::check_speeds: an energy
+// blow-up stops the run with a NumericalError naming the particle and the time).
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -53,6 +56,8 @@ class RunLoop {
   void run_to_end(std::uint64_t steps_per_call = 1'000'000);
 
   bool at_sample() const;
+  // Where the next sample falls: t_k for the k-th (k = samples taken), or the end time.
+  double next_sample_time() const;
   const Position& position() const { return position_; }
   double end_time() const { return end_time_s_; }
 
