@@ -224,6 +224,8 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
   while (interval_s - t > 0.0) {
     double h = std::min(step_s_, interval_s - t);
     if (interval_s - t - h < 1e-6 * h) h = interval_s - t;  // no sliver at the end of the interval
+    const double planned = step_s_;
+    const bool ends_interval_early = h < planned;  // cut by the interval's end (a shortened macro step, say)
 
     auto trial = [&](double step) {
       for (std::size_t s = 0; s < slots; ++s) {
@@ -291,7 +293,11 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     t = (interval_s - t - h <= 0.0) ? interval_s : t + h;
     ++stats_.substeps;
     stats_.particle_substeps += slots;
-    if (!cut) step_s_ = controller_.propose(h, error_norm);  // an event-cut step says nothing of the next
+    // An event-cut step says nothing of the next; one cut by the interval's end keeps the plan
+    // unless its error asks for less, so a short interval does not shrink the carried sub-step.
+    if (!cut)
+      step_s_ = ends_interval_early ? controller_.propose_after_cut(h, error_norm, planned)
+                                    : controller_.propose(h, error_norm);
 
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
