@@ -1,6 +1,7 @@
-// The run layer (dem/integrators/run_loop.hpp) with a test's own observer: the sample times,
-// the final sample at the end time, every bond event handed exactly once and in order, and
-// a loop resumed from a Position continuing the schedule, for every integrator.
+// The run layer (dem/integrators/run_loop.hpp) with a test's own observer: the sample times
+// (k * interval and the end time, bit for bit), every bond event handed exactly once and in
+// order, a loop resumed from a Position continuing the schedule, and the state at a sample
+// being the state at the sample's time, for every integrator.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "dem/integrators/integrator.hpp"
+#include "dem/integrators/multirate.hpp"
 #include "dem/integrators/run_loop.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
@@ -28,11 +30,16 @@ struct Recorder final : dem::RunObserver {
   }
 };
 
-dem::Scene small_paper_bed(const std::string& kind) {
-  const std::string paper = (fs::path(dem::test::environment("DEM_SOURCE_DIR")) / "data" / "scenes" / "paper.toml").string();
-  return dem::load_scene_file(paper, {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4", "domain.y_length=8e-4",
-                                      "particles.agglomerate.centre_index=[4,4,4]", "run.periods=0.0025",
-                                      "integrator.kind=\"" + kind + "\""});
+std::string scene_file(const std::string& name) {
+  return (fs::path(dem::test::environment("DEM_SOURCE_DIR")) / "data" / "scenes" / name).string();
+}
+
+dem::Scene small_paper_bed(const std::string& kind, std::vector<std::string> more = {}) {
+  std::vector<std::string> overrides = {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4",
+                                        "domain.y_length=8e-4", "particles.agglomerate.centre_index=[4,4,4]",
+                                        "run.periods=0.0025", "integrator.kind=\"" + kind + "\""};
+  overrides.insert(overrides.end(), more.begin(), more.end());  // later overrides win
+  return dem::load_scene_file(scene_file("paper.toml"), overrides);
 }
 
 }  // namespace
@@ -51,15 +58,9 @@ TEST_CASE("RunLoop: samples at k * interval and at the end, every bond event onc
     loop.add_observer(recorder);
     loop.run_to_end(1000);
     REQUIRE(recorder.times.size() == 4);
-    // A sample falls at the first step at or after its time: no later than one macro step
-    // (the fixed step, or the multirate base step near contacts) past it.
-    const double step = system.default_time_step();
-    for (int k = 0; k < 3; ++k) {
-      CHECK(recorder.times[k] >= k * interval * (1 - 1e-12));
-      CHECK(recorder.times[k] < k * interval + 1.0001 * step);
-    }
-    CHECK(recorder.times[3] >= end * (1 - 1e-12));
-    CHECK(recorder.times[3] < end + 1.0001 * step);
+    // Exactly on the grid and the end: the step reaching each is shortened to end there.
+    for (int k = 0; k < 3; ++k) CHECK(recorder.times[k] == k * interval);
+    CHECK(recorder.times[3] == end);
     // Every event of the bond network, handed once, in the network's order.
     const auto all = system.bonds()->events();
     REQUIRE(recorder.events.size() == all.size());
@@ -106,4 +107,95 @@ TEST_CASE("RunLoop: a loop started from a Position continues the schedule of the
   CHECK(rb.times == ra.times);
   REQUIRE(rb.events.size() == ra.events.size());
   for (std::size_t k = 0; k < ra.events.size(); ++k) CHECK(rb.events[k].time_s == ra.events[k].time_s);
+}
+
+namespace {
+
+// The whole steps of length h from t_from that a fixed step takes to reach t_to: all but the
+// last are of length h, the last one shortened to end on t_to.
+std::uint64_t steps_to_reach(double t_from, double t_to, double h) {
+  return static_cast<std::uint64_t>(std::ceil((t_to - t_from) / h));
+}
+
+}  // namespace
+
+TEST_CASE("RunLoop: an interval that is no multiple of the step: samples at k * interval and the end bit for bit") {
+  // dt = 3.17e-8 s (the paper's t_c/50 rounded) and interval 1e-4 s: 3154.57 steps per
+  // interval; the end 2.55e-4 s is 2.55 intervals. Every sample needs a shortened step.
+  const double dt = 3.17e-8, interval = 1e-4;
+  for (const std::string kind : {"fixed", "multirate", "hybrid"}) {
+    CAPTURE(kind);
+    const dem::Scene scene = small_paper_bed(kind, {"run.periods=0.0255", "integrator.dt=3.17e-8"});
+    const double end = scene.end_time_s;  // run.periods / vibration.frequency = 0.0255 / 100 Hz
+    dem::System system(scene);
+    auto integrator = dem::make_integrator(scene, system);
+    Recorder recorder;
+    dem::RunLoop loop(system, *integrator, interval, end);
+    loop.add_observer(recorder);
+    loop.run_to_end(1000);  // chunks of 1000 steps: several blocks between two samples
+    REQUIRE(recorder.times.size() == 4);
+    for (int k = 0; k < 3; ++k) CHECK(recorder.times[k] == k * interval);  // ==: bit for bit
+    CHECK(recorder.times[3] == end);
+    CHECK(system.time() == end);
+    // One shortened step per sample, the others of the full step: the step returns to dt
+    // after each shortened one. The intervals' step counts are more than 1% of a step from
+    // whole numbers (far above the 1e-6 step absorbed at a landing), so a step too many or too
+    // few anywhere shows. In this dense bed the linear contacts never
+    // let the adaptive macro step grow, so all three take the same steps.
+    std::uint64_t expected = 0;
+    std::vector<double> grid = {0.0, interval, 2 * interval, end};
+    for (std::size_t k = 1; k < grid.size(); ++k) {
+      const double whole = (grid[k] - grid[k - 1]) / dt;
+      CHECK(whole - std::floor(whole) > 0.01);  // 3154.57, 3154.57, 1735.02 steps
+      CHECK(whole - std::floor(whole) < 0.99);
+      expected += steps_to_reach(grid[k - 1], grid[k], dt);
+    }
+    if (const auto* multirate = dynamic_cast<const dem::Multirate*>(integrator.get())) {
+      REQUIRE(multirate->grown_steps() == 0);
+      // Each sample's shortened macro step keeps the JKR sub-stepper within its error
+      // control (no sub-step rejected, no step floor).
+      CHECK(multirate->substep_stats().substeps > 0);
+    }
+    CHECK(integrator->stats().macro_steps == expected);
+    CHECK(integrator->next_step_size() == dt);
+  }
+}
+
+TEST_CASE("RunLoop: the state at a sample is the state at the sample's time (free fall, exact for every integrator)") {
+  // A particle falling from rest under gravity, 1e-5 m above the wall at rest (contact after
+  // 1.43e-3 s): every integrator here is exact for a constant acceleration (velocity
+  // Verlet's kicks and drift, with any step lengths; the hybrid's ballistic flight), so at a
+  // sample time t the particle is at z0 - g t^2 / 2 with velocity -g t up to round-off.
+  // Positions and velocities at a time other than the sample's (a step past it, say) would
+  // be off by about g t dt = 3e-10 m.
+  for (const std::string kind : {"fixed", "multirate", "hybrid"}) {
+    CAPTURE(kind);
+    const dem::Scene scene =
+        dem::load_scene_file(scene_file("wall_bounce.toml"), {"run.time=1.25e-3", "integrator.kind=\"" + kind + "\""});
+    dem::System system(scene);
+    auto integrator = dem::make_integrator(scene, system);
+    const double z0 = system.particles().position[0].z, g = -system.gravity().z;
+    REQUIRE(system.particles().velocity[0].z == 0.0);
+    struct FreeFall final : dem::RunObserver {
+      std::vector<double> t, z, vz;
+      void on_sample(const dem::System& s, std::span<const dem::graph::BondEvent>) override {
+        t.push_back(s.time());
+        z.push_back(s.particles().position[0].z);
+        vz.push_back(s.particles().velocity[0].z);
+      }
+    } fall;
+    const double interval = 1e-4;  // 3154.57 steps of 3.17e-8 s
+    dem::RunLoop loop(system, *integrator, interval, scene.end_time_s);
+    loop.add_observer(fall);
+    loop.run_to_end();
+    REQUIRE(fall.t.size() == 14);  // 0, 1e-4, ..., 1.2e-3 and the end 1.25e-3
+    for (std::size_t k = 0; k < fall.t.size(); ++k) {
+      CAPTURE(k);
+      CHECK(fall.t[k] == (k < 13 ? static_cast<double>(k) * interval : scene.end_time_s));
+      // Round-off: up to 4e4 steps, each off by a few ulps of v (1e-2 m/s: 2e-18) and of z
+      // (6e-5 m: 1e-20): at most about 1e-13 m/s and 1e-16 m; bounds 10x that.
+      CHECK(std::abs(fall.z[k] - (z0 - 0.5 * g * fall.t[k] * fall.t[k])) < 1e-15);
+      CHECK(std::abs(fall.vz[k] - (-g * fall.t[k])) < 1e-12);
+    }
+  }
 }
