@@ -132,3 +132,9 @@ add_test(NAME scene_paper_no_cohesion_run
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+
+# --- issue 9: samples on their time grid ---
+# `dem run` (DEM_EXE) on the paper scene: /series/t is k * interval and ends at the end time,
+# bit for bit, for every integrator (the in-process checks are in test_run_loop).
+add_test(NAME time_grid_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_time_grid.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(time_grid_check PROPERTIES ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
