@@ -109,19 +109,9 @@ TEST_CASE("RunLoop: a loop started from a Position continues the schedule of the
   for (std::size_t k = 0; k < ra.events.size(); ++k) CHECK(rb.events[k].time_s == ra.events[k].time_s);
 }
 
-namespace {
-
-// The whole steps of length h from t_from that a fixed step takes to reach t_to: all but the
-// last are of length h, the last one shortened to end on t_to.
-std::uint64_t steps_to_reach(double t_from, double t_to, double h) {
-  return static_cast<std::uint64_t>(std::ceil((t_to - t_from) / h));
-}
-
-}  // namespace
-
 TEST_CASE("RunLoop: an interval that is no multiple of the step: samples at k * interval and the end bit for bit") {
   // dt = 3.17e-8 s (the paper's t_c/50 rounded) and interval 1e-4 s: 3154.57 steps per
-  // interval; the end 2.55e-4 s is 2.55 intervals. Every sample needs a shortened step.
+  // interval; the end 2.55e-4 s is 2.55 intervals. Every sample needs a cut step.
   const double dt = 3.17e-8, interval = 1e-4;
   for (const std::string kind : {"fixed", "multirate", "hybrid"}) {
     CAPTURE(kind);
@@ -137,27 +127,28 @@ TEST_CASE("RunLoop: an interval that is no multiple of the step: samples at k * 
     for (int k = 0; k < 3; ++k) CHECK(recorder.times[k] == k * interval);  // ==: bit for bit
     CHECK(recorder.times[3] == end);
     CHECK(system.time() == end);
-    // One shortened step per sample, the others of the full step: the step returns to dt
-    // after each shortened one. The intervals' step counts are more than 1% of a step from
-    // whole numbers (far above the 1e-6 step absorbed at a landing), so a step too many or too
-    // few anywhere shows. In this dense bed the linear contacts never
-    // let the adaptive macro step grow, so all three take the same steps.
-    std::uint64_t expected = 0;
-    std::vector<double> grid = {0.0, interval, 2 * interval, end};
-    for (std::size_t k = 1; k < grid.size(); ++k) {
-      const double whole = (grid[k] - grid[k - 1]) / dt;
-      CHECK(whole - std::floor(whole) > 0.01);  // 3154.57, 3154.57, 1735.02 steps
-      CHECK(whole - std::floor(whole) < 0.99);
-      expected += steps_to_reach(grid[k - 1], grid[k], dt);
+    // The steps keep their grid n * dt: the grid step a sample falls in is split in two at
+    // the sample (a step to it, then the rest to the grid point) and the others are whole.
+    // So the run takes the ceil(end / dt) grid steps, the last one cut at the end, plus one
+    // per sample before the end. Restarting whole steps at each sample instead would take
+    // ceil((t_k - t_k-1) / dt) per interval, another count here: the samples lie more than
+    // 1% of a step from grid points (far above the 1e-6 step absorbed at a landing). In this
+    // dense bed the linear contacts never let the adaptive macro step grow, so all three
+    // take the same steps.
+    for (const double t : {interval, 2 * interval, end}) {
+      const double on_grid = t / dt;
+      CHECK(on_grid - std::floor(on_grid) > 0.01);  // 3154.57, 6309.15, 8044.16 steps
+      CHECK(on_grid - std::floor(on_grid) < 0.99);
     }
+    const auto expected = static_cast<std::uint64_t>(std::ceil(end / dt)) + 2;
     if (const auto* multirate = dynamic_cast<const dem::Multirate*>(integrator.get())) {
       REQUIRE(multirate->grown_steps() == 0);
-      // Each sample's shortened macro step keeps the JKR sub-stepper within its error
-      // control (no sub-step rejected, no step floor).
-      CHECK(multirate->substep_stats().substeps > 0);
+      // The next macro step is the rest of the one cut at the end, to the grid point
+      // (accumulated in 8045 steps: round-off far below the 1e-9 relative asked).
+      const double rest = (std::ceil(end / dt) - end / dt) * dt;
+      CHECK(multirate->next_step_size() == doctest::Approx(rest).epsilon(1e-9));
     }
     CHECK(integrator->stats().macro_steps == expected);
-    CHECK(integrator->next_step_size() == dt);
   }
 }
 
@@ -196,6 +187,38 @@ TEST_CASE("RunLoop: the state at a sample is the state at the sample's time (fre
       // (6e-5 m: 1e-20): at most about 1e-13 m/s and 1e-16 m; bounds 10x that.
       CHECK(std::abs(fall.z[k] - (z0 - 0.5 * g * fall.t[k] * fall.t[k])) < 1e-15);
       CHECK(std::abs(fall.vz[k] - (-g * fall.t[k])) < 1e-12);
+    }
+  }
+}
+
+TEST_CASE("RunLoop: samples during a contact leave the collision as it was: the steps keep their grid") {
+  // data/scenes/binary_collision.toml: two spheres meet head-on at 0.1 m/s at 2e-7 s, a
+  // linear contact of e = 0.9 lasting t_c = 1.59e-6 s, stepped at t_c/50. The fixed step's
+  // error where the force jumps (touch, separation) depends at first order on where the
+  // step grid falls there, and only one grid through the whole contact lets the two ends'
+  // errors cancel: steps restarted at a sample inside the contact moved e by up to 2.3e-3
+  // (measured, relative; 52edd58's multirate and hybrid did that). With the sample's grid
+  // step split in two and the grid kept, the change is that of one split step, second
+  // order: measured at most 3.7e-5 with up to 7 samples in the contact. The bound 2.5e-4
+  // lies between the two.
+  for (const std::string kind : {"fixed", "multirate", "hybrid"}) {
+    CAPTURE(kind);
+    const dem::Scene scene =
+        dem::load_scene_file(scene_file("binary_collision.toml"), {"integrator.kind=\"" + kind + "\""});
+    auto restitution = [&](double interval) {
+      dem::System system(scene);
+      auto integrator = dem::make_integrator(scene, system);
+      const auto& v = system.particles().velocity;
+      const double approach = v[0].x - v[1].x;
+      dem::RunLoop loop(system, *integrator, interval, scene.end_time_s);
+      loop.run_to_end();
+      return (v[1].x - v[0].x) / approach;
+    };
+    const double unsampled = restitution(1e-5);  // samples at 0 and 1e-5 s only, none in the contact
+    CHECK(std::abs(unsampled - 0.9) < 0.9e-3);    // the issue's bound at t_c/50 (test_integrators_shared)
+    for (const double interval : {1e-6, 7e-7, 5e-7, 2.3e-7}) {  // 1, 2, 3 and 7 samples in the contact
+      CAPTURE(interval);
+      CHECK(std::abs(restitution(interval) - unsampled) < 2.5e-4 * unsampled);
     }
   }
 }

@@ -113,10 +113,13 @@ std::uint64_t Hybrid::advance_to(System& system, double t_target, std::uint64_t 
     const double t_start = system.time();
     const std::uint64_t limit =
         std::min<std::uint64_t>(static_cast<std::uint64_t>(hybrid_.max_interval_steps), max_steps - steps);
-    // The interval: `limit` base steps, or up to the target when that is nearer (its last
-    // step shortened to land there; the certificates are for the interval's actual length).
-    const bool lands = t_target - t_start <= static_cast<double>(limit) * base + absorption;
-    const double d = lands ? t_target - t_start : static_cast<double>(limit) * base;
+    // The first step: the rest of one a landing cut short (the steps keep their grid), else base.
+    const double first = resume_step_s_ > 0.0 ? std::min(resume_step_s_, base) : base;
+    const double longest = first + static_cast<double>(limit - 1) * base;
+    // The interval: `limit` steps, or up to the target when that is nearer (its last step
+    // cut to land there; the certificates are for the interval's actual length).
+    const bool lands = t_target - t_start <= longest + absorption;
+    const double d = lands ? t_target - t_start : longest;
     if (d < 2.0 * base) {  // too short for an interval: ordinary multirate steps
       steps += Multirate::advance_to(system, t_target, max_steps - steps);
       continue;
@@ -134,10 +137,15 @@ std::uint64_t Hybrid::advance_to(System& system, double t_target, std::uint64_t 
     double closing_kick = 0.0;
     for (;;) {
       const double t = system.time();
-      const bool last = lands && t + base >= t_target - absorption;
-      const double h = last ? t_target - t : base;
+      const double planned = taken == 0 ? first : base;
+      const bool last = lands && t + planned >= t_target - absorption;
+      const double h = last ? t_target - t : planned;
       macro_step(system, closing_kick + 0.5 * h, h, last ? t_target : t + h);
       ++taken;
+      if (last)
+        note_landing(planned, h);
+      else
+        resume_step_s_ = 0.0;
       closing_kick = 0.5 * h;
       if (last || taken == limit || system.rebuild_pending()) break;
     }

@@ -72,6 +72,7 @@ void Multirate::save_state(StateRecord& r) const {
   r.set("base_step", settings_.base_step_s, "s");
   r.set("next_step", next_step_s_, "s");
   r.set("grown_steps", grown_steps_);
+  r.set("resume_step", resume_step_s_, "s", "the rest of the macro step a landing cut short, taken next (0: none)");
   substepper_.save_state(r);
 }
 
@@ -81,6 +82,7 @@ void Multirate::load_state(const StateRecord& r) {
     throw std::runtime_error("checkpoint: the base step differs from the scene's");
   next_step_s_ = r.real("next_step");
   grown_steps_ = r.count("grown_steps");
+  resume_step_s_ = r.has("resume_step") ? r.real("resume_step") : 0.0;  // absent: a dem that did not land
   substepper_.load_state(r);
 }
 
@@ -97,8 +99,16 @@ std::vector<std::pair<std::string, double>> Multirate::report() const {
 }
 
 double Multirate::step(System& system) {
-  const double h = next_step_s_;
+  const double h = planned_step();
   return advance_to(system, INFINITY, 1) ? h : 0.0;
+}
+
+double Multirate::planned_step() const {
+  return resume_step_s_ > 0.0 ? std::min(resume_step_s_, next_step_s_) : next_step_s_;
+}
+
+void Multirate::note_landing(double planned, double taken) {
+  resume_step_s_ = planned - taken > kLandingAbsorption * settings_.base_step_s ? planned - taken : 0.0;
 }
 
 std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64_t max_steps) {
@@ -108,12 +118,16 @@ std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64
   double closing_kick = 0.0;  // the previous step's closing half kick, merged into the next opening one
   while (steps < max_steps && system.time() < t_target) {
     const double t = system.time();
-    const bool lands = t + next_step_s_ >= landing_from;
-    const double h = lands ? t_target - t : next_step_s_;
+    const double planned = planned_step();
+    const bool lands = t + planned >= landing_from;
+    const double h = lands ? t_target - t : planned;
     macro_step(system, closing_kick + 0.5 * h, h, lands ? t_target : t + h);
     ++steps;
-    // Chosen from the state, not from h: after a shortened step the usual step returns.
-    next_step_s_ = choose_macro_step(system);
+    if (lands)
+      note_landing(planned, h);
+    else
+      resume_step_s_ = 0.0;
+    next_step_s_ = choose_macro_step(system);  // from the state, not from h
     closing_kick = 0.5 * h;
   }
   if (steps > 0) system.kick(closing_kick);  // the block's closing half kick

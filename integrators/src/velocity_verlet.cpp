@@ -21,7 +21,8 @@ void Integrator::load_state(const StateRecord& r) {
   stats_.force_evaluations = r.count("force_evaluations");
 }
 
-// Time is t_a + n h: the last time landed on and the whole steps since carry it on exactly.
+// The grid t0 + n h: the start time and the grid steps taken carry it on exactly (a run
+// resumed at a sample off the grid finds its way back by comparing its time with it).
 void VelocityVerlet::save_state(StateRecord& r) const {
   Integrator::save_state(r);
   r.set("step", step_s_, "s");
@@ -33,7 +34,7 @@ void VelocityVerlet::load_state(const StateRecord& r) {
   Integrator::load_state(r);
   if (r.real("step") != step_s_) throw std::runtime_error("checkpoint: the time step differs from the scene's");
   start_time_s_ = r.real("start_time");
-  // A checkpoint of a dem that did not land on targets: time was start_time + macro_steps * step.
+  // A checkpoint of a dem that did not land on targets: every step was a grid step.
   steps_since_start_ = r.has("steps_since_start") ? r.count("steps_since_start") : stats_.macro_steps;
 }
 
@@ -41,29 +42,29 @@ double VelocityVerlet::step(System& system) { return advance_to(system, INFINITY
 
 std::uint64_t VelocityVerlet::advance_to(System& system, double t_target, std::uint64_t max_steps) {
   const double h = step_s_;
-  // The step whose whole-step end would reach this lands on the target instead.
-  const double landing_from = t_target - kLandingAbsorption * h;
+  const double absorption = kLandingAbsorption * h;
+  const double landing_from = t_target - absorption;  // a step whose grid end reaches this lands
   std::uint64_t steps = 0;
   double closing_kick = 0.0;  // the previous step's closing half kick, merged into the next opening one
+  // Only the first step of a call can start off the grid: a landing ends the call.
+  bool on_grid = system.time() == start_time_s_ + static_cast<double>(steps_since_start_) * h;
   while (steps < max_steps && system.time() < t_target) {
-    const double whole_step_end = start_time_s_ + static_cast<double>(steps_since_start_ + 1) * h;
-    const bool lands = whole_step_end >= landing_from;  // the one test per step for the target
-    const double step = lands ? t_target - system.time() : h;
+    const double grid_next = start_time_s_ + static_cast<double>(steps_since_start_ + 1) * h;
+    const bool lands = grid_next >= landing_from;  // the one test per step for the target
+    const double t_end = lands ? t_target : grid_next;
+    const double step = lands || !on_grid ? t_end - system.time() : h;
     system.finish_drift(system.kick_drift(closing_kick + 0.5 * step, step));
     ++stats_.macro_steps;
-    if (lands) {  // on the target exactly: the whole steps count from here
-      start_time_s_ = t_target;
-      steps_since_start_ = 0;
-      system.set_time(t_target);
-    } else {
-      ++steps_since_start_;
-      system.set_time(whole_step_end);
-    }
+    // A grid point reached, or passed within the absorption by a landing: the next step
+    // goes to the following one (no step of round-off length).
+    if (!lands || grid_next < t_target + absorption) ++steps_since_start_;
+    system.set_time(t_end);
     system.compute_forces();
     stats_.particle_steps += system.particles().size();
     ++stats_.force_evaluations;
     ++steps;
     closing_kick = 0.5 * step;
+    on_grid = true;  // after a step to a grid point (a landing ends the loop)
   }
   if (steps > 0) system.kick(closing_kick);  // the block's closing half kick
   return steps;

@@ -4,7 +4,8 @@
 //
 // Time advances in intervals of up to `max_interval_steps` base steps; the interval that
 // reaches the target of advance_to (a sample time, the end) is cut to end on it exactly (its
-// last macro step shortened, the ballistic flights as long as the interval). At the start of an
+// last macro step cut short, the rest of it the next interval's first step, so that the
+// steps keep their grid; the ballistic flights as long as the interval). At the start of an
 // interval of length D every particle that provably meets nothing before t + D is
 // certified free:
 //   - no contact now; for a neighbour-list pair of two free particles the gap exceeds

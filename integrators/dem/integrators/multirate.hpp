@@ -10,7 +10,9 @@
 // under the JKR forces over [t, t + H] (sub-stepped), every other particle drifts
 // x += H v; F_slow at the new positions; v += (H/2)(F_slow/m + g). Consecutive half kicks
 // are merged as in velocity Verlet. The macro step that reaches a target of advance_to (a
-// sample time, the end) is shortened to end on it; the next one is chosen as usual.
+// sample time, the end) is cut to end on it, and the rest of it is the next macro step
+// (unless the step chosen then is shorter), so that the macro steps keep their grid through
+// a sample as the fixed step does (velocity_verlet.hpp says why).
 //
 // Macro step: the base step (integrator.dt, default t_c/50) while any linear contact is
 // active; when none is, the step grows up to integrator.max_dt but stays below half the
@@ -38,7 +40,7 @@ class Multirate : public Integrator {
   std::string kind() const override { return "multirate"; }
   double step(System& system) override;
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
-  double next_step_size() const override { return next_step_s_; }
+  double next_step_size() const override { return planned_step(); }
   std::vector<std::pair<std::string, double>> report() const override;
   void save_state(StateRecord& record) const override;
   void load_state(const StateRecord& record) override;
@@ -50,6 +52,11 @@ class Multirate : public Integrator {
  protected:
   // The macro step to take from the system's current state.
   double choose_macro_step(const System& system) const;
+  // The next macro step: the rest of one a landing cut short, else the chosen one.
+  double planned_step() const;
+  // After a step of `taken` that landed on a target where `planned` was planned: the rest
+  // is taken next (none when it is within the landing absorption).
+  void note_landing(double planned, double taken);
   // One macro step of length h with opening kick `opening_kick`, forces recomputed at the
   // end, where the system's time is set to t_end (t + h, or the target a shortened step
   // lands on, exactly).
@@ -59,6 +66,7 @@ class Multirate : public Integrator {
   JkrSubstepper substepper_;
   std::vector<Vec3> cohesive_start_;
   double next_step_s_ = 0.0;
+  double resume_step_s_ = 0.0;  // the rest of the macro step the last landing cut short (0: none)
   std::uint64_t grown_steps_ = 0;
 };
 

@@ -4,13 +4,18 @@
 //   v(t+h/2) = v(t) + (h/2) a(t);  x(t+h) = x(t) + h v(t+h/2);  a(t+h) = F(x(t+h), v(t+h/2)) / m;
 //   v(t+h)   = v(t+h/2) + (h/2) a(t+h).
 // Velocity-dependent forces (dashpots) see the half-step velocity, as in LAMMPS.
-// A step of another length h' is the same scheme with h' (the merged kicks below take the
-// mean of the two steps they join): advance_to shortens the step that reaches its target
-// (a sample time, the end) to end exactly there. Time is t_a + n h, counted in whole steps
-// from the last time landed on (t_a: the start, or the last target reached), so that it
-// does not drift. Over several steps (advance_to) the closing half kick of one step and the
-// opening half kick of the next are applied as one kick of (h_1 + h_2)/2: the same
-// trajectory (up to round-off) with one pass less over the particles.
+// Steps run on the grid t0 + n h (counted in whole steps, so that time does not drift).
+// A target of advance_to (a sample time, the end) inside a grid step splits that step in
+// two: one step to the target, which ends the call with the time set to the target itself,
+// and the rest of it, from the target to the grid point, at the start of the next call. A
+// step of another length is the same scheme with that length; keeping the grid (rather
+// than restarting whole steps from the target) matters for contacts: the force jumps where
+// a contact starts and ends, the fixed step's error there depends at first order on where
+// the step grid falls, and the two ends' errors largely cancel only when one grid runs
+// through the contact (docs/physics.md, "Sample times and the end"). Over several steps
+// the closing half kick of one step and the opening half kick of the next are applied as
+// one kick of (h_1 + h_2)/2: the same trajectory (up to round-off) with one pass less over
+// the particles.
 #include "dem/integrators/integrator.hpp"
 
 namespace dem {
@@ -27,8 +32,8 @@ class VelocityVerlet final : public Integrator {
 
  private:
   double step_s_;
-  double start_time_s_;                   // t_a: the last time landed on (or the start)
-  std::uint64_t steps_since_start_ = 0;   // n: whole steps since t_a
+  double start_time_s_;                   // t0
+  std::uint64_t steps_since_start_ = 0;   // n: the last grid point reached is t0 + n h
 };
 
 }  // namespace dem
