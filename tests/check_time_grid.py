@@ -36,14 +36,18 @@ def run(dem, scene, out, overrides):
 
 
 def check(label, t, interval, end):
-    # The samples: every grid time k * interval before the end (a grid time within 1e-12
-    # relative of the end is the end: one sample, docs/output.md), then the end time.
-    grid = []
+    # The samples: every grid time k * interval before the end, then the end time (a grid
+    # time within 1e-12 relative of the end time is the end: the run ends on it,
+    # docs/output.md; not so in the cases here, where k * interval == end or is far off).
+    expected = []
     k = 0
-    while k * interval < end * (1.0 - 1e-12):
-        grid.append(k * interval)
+    while k * interval < end * (1.0 + 1e-12):
+        expected.append(k * interval)
         k += 1
-    expected = grid + [end]
+    if expected[-1] < end * (1.0 - 1e-12):
+        expected.append(end)
+    assert expected[-1] == end, f"{label}: the case's end time {end!r} is an ulp off the grid: choose another"
+    assert t[-1] == end, f"{label}: t[-1] = {t[-1]!r}, the end time is {end!r}"
     assert len(t) == len(expected), f"{label}: {len(t)} samples {t!r}, expected {len(expected)} {expected!r}"
     off = [(k, t[k], expected[k]) for k in range(len(t)) if t[k] != expected[k]]
     assert not off, f"{label}: samples off their grid (k, t, expected): {off!r}"

@@ -222,3 +222,42 @@ TEST_CASE("RunLoop: samples during a contact leave the collision as it was: the 
     }
   }
 }
+
+TEST_CASE("RunLoop: an end time an ulp off the grid ends on the grid, and a run extended from it is the longer run") {
+  // run.periods = 0.002 at 100 Hz: the end time 0.002 / 100 = 2e-5 s, while the 20th sample
+  // time is 20 * 1e-6 = 1.9999999999999998e-5 s: the same time computed two ways. The run
+  // ends on the grid time, so that extending it (a new loop from its Position, as
+  // `dem run --resume --set run.periods=...` does) continues exactly as the longer run.
+  const double interval = 1e-6;
+  for (const std::string kind : {"fixed", "multirate", "hybrid"}) {
+    CAPTURE(kind);
+    const dem::Scene shorter = small_paper_bed(kind, {"run.periods=0.002"});
+    const dem::Scene longer = small_paper_bed(kind, {"run.periods=0.004"});
+    REQUIRE(shorter.end_time_s != 20 * interval);  // the premise: an ulp apart
+    REQUIRE(std::abs(shorter.end_time_s - 20 * interval) < 1e-12 * shorter.end_time_s);
+    dem::System a(longer);
+    auto ia = dem::make_integrator(longer, a);
+    Recorder ra;
+    dem::RunLoop la(a, *ia, interval, longer.end_time_s);
+    la.add_observer(ra);
+    la.run_to_end();
+
+    dem::System b(longer);
+    auto ib = dem::make_integrator(longer, b);
+    Recorder rb;
+    dem::RunLoop first(b, *ib, interval, shorter.end_time_s);
+    first.add_observer(rb);
+    first.run_to_end();
+    CHECK(b.time() == 20 * interval);
+    REQUIRE(rb.times.size() == 21);
+    dem::RunLoop extended(b, *ib, interval, longer.end_time_s, first.position());
+    extended.add_observer(rb);
+    extended.run_to_end();
+    CHECK(rb.times == ra.times);
+    std::size_t differing = 0;
+    for (std::size_t i = 0; i < a.particles().size(); ++i)
+      differing += a.particles().position[i] != b.particles().position[i] ||
+                   a.particles().velocity[i] != b.particles().velocity[i];
+    CHECK(differing == 0);
+  }
+}

@@ -22,9 +22,12 @@ void RunLoop::take_sample() {
   ++position_.samples_taken;
 }
 
+// A grid time within 1e-12 (relative) of the end time is the same time computed another
+// way (0.002 / 100 Hz = 2e-5 s against 20 * 1e-6 s = 1.9999999999999998e-5 s): the run
+// ends on the grid time, so that a run extended from its end is the longer run bit for bit.
 double RunLoop::next_sample_time() const {
   const double grid = static_cast<double>(position_.samples_taken) * sample_interval_s_;
-  return grid < end_time_s_ * (1.0 - 1e-12) ? grid : end_time_s_;
+  return grid < end_time_s_ * (1.0 + 1e-12) ? grid : end_time_s_;
 }
 
 RunLoop::Step RunLoop::advance(std::uint64_t max_steps) {
@@ -32,7 +35,7 @@ RunLoop::Step RunLoop::advance(std::uint64_t max_steps) {
   integrator_.advance_to(system_, target, max_steps);
   if (system_.time() < target) return Step::advanced;  // max_steps taken on the way
   // On the target (exactly: advance_to sets the time to it), or past it on entry.
-  if (target == end_time_s_) {
+  if (target >= end_time_s_ * (1.0 - 1e-12)) {  // the last sample
     if (!at_sample()) take_sample();
     return Step::finished;
   }

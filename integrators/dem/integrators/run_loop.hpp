@@ -4,12 +4,15 @@
 // the accumulators of `dem study breakage`, tests). One loop for every caller.
 //
 // Samples fall exactly at t_k = k * interval (k = 0, 1, ...; the product, not a sum of
-// intervals) and at the end time: the integrator's step that reaches one is shortened to
-// end on it and the system's time is set to it (Integrator::advance_to), so /series/t is
-// the grid bit for bit and the run ends at the end time bit for bit. A grid time within
-// 1e-12 (relative) of the end time is the end time: one sample there, not two an ulp
-// apart. Before each sample the speeds are checked (System::check_speeds: an energy
-// blow-up stops the run with a NumericalError naming the particle and the time).
+// intervals) and at the end time: the integrator's step that reaches one is cut to end on
+// it and the system's time is set to it (Integrator::advance_to), so /series/t is the grid
+// bit for bit and the run ends at the end time bit for bit; the steps keep their own grid
+// through a sample (velocity_verlet.hpp). One exception: an end time within 1e-12
+// (relative) of a grid time is that grid time computed another way, and the run ends on
+// the grid time (one sample, not two an ulp apart, and a run extended from there goes on
+// as the longer run would). Before each sample the speeds are checked
+// (System::check_speeds: an energy blow-up stops the run with a NumericalError naming the
+// particle and the time).
 #include <cstddef>
 #include <cstdint>
 #include <span>
