@@ -16,8 +16,8 @@
 
 namespace dem {
 
-// A remainder up to this fraction of the (base) step beyond a whole step is absorbed into
-// that step when landing on a target (advance_to): round-off, not a step worth taking.
+// A remainder up to this fraction of the (base) step between a target of advance_to and a
+// step's end is absorbed into that step: round-off, not a step worth taking.
 inline constexpr double kLandingAbsorption = 1e-6;
 
 struct IntegratorStats {
@@ -34,12 +34,13 @@ class Integrator {
   // forces are consistent with its state on entry and on return.
   virtual double step(System& system) = 0;
   // Advance until the system's time is t_target, doing at most max_steps; returns the steps
-  // taken (0 when the time is already at or past t_target). The last step is shortened so
-  // that it ends on t_target, and the system's time is then set to t_target itself (not
-  // t + h with its rounding): samples and end times land on their grid bit for bit. A
-  // remainder of at most 1e-6 (base) step beyond a whole step is absorbed into that step,
-  // rather than taken as a step of round-off length. Integrators may do this faster than
-  // repeated step() calls (velocity Verlet merges the half kicks of consecutive steps).
+  // taken (0 when the time is already at or past t_target). The step t_target falls in is
+  // cut to end on it, and the system's time is then set to t_target itself (not t + h with
+  // its rounding): samples and end times land on their grid bit for bit. The steps keep
+  // their own grid: the rest of the cut step is the next call's first step. A remainder
+  // of at most kLandingAbsorption (base) step is absorbed into the neighbouring step rather
+  // than taken as a step of round-off length. Integrators may do this faster than repeated
+  // step() calls (velocity Verlet merges the half kicks of consecutive steps).
   virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) = 0;
   // The step the integrator would take next (s).
   virtual double next_step_size() const = 0;
