@@ -196,7 +196,7 @@ TEST_CASE("RunLoop: samples during a contact leave the collision as it was: the 
   // linear contact of e = 0.9 lasting t_c = 1.59e-6 s, stepped at t_c/50. The fixed step's
   // error where the force jumps (touch, separation) depends at first order on where the
   // step grid falls there, and only one grid through the whole contact lets the two ends'
-  // errors cancel: steps restarted at a sample inside the contact moved e by up to 2.3e-3
+  // errors cancel: steps restarted at a sample inside the contact moved e by up to 2.8e-3
   // (measured, relative; 52edd58's multirate and hybrid did that). With the sample's grid
   // step split in two and the grid kept, the change is that of one split step, second
   // order: measured at most 3.7e-5 with up to 7 samples in the contact. The bound 2.5e-4
