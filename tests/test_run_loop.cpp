@@ -146,7 +146,8 @@ TEST_CASE("RunLoop: an interval that is no multiple of the step: samples at k * 
       // The next macro step is the rest of the one cut at the end, to the grid point
       // (accumulated in 8045 steps: round-off far below the 1e-9 relative asked).
       const double rest = (std::ceil(end / dt) - end / dt) * dt;
-      CHECK(multirate->next_step_size() == doctest::Approx(rest).epsilon(1e-9));
+      CHECK(multirate->rest_of_cut_step() == doctest::Approx(rest).epsilon(1e-9));
+      CHECK(multirate->next_step_size() == dt);  // the step size stepped with: the base step
     }
     CHECK(integrator->stats().macro_steps == expected);
   }

@@ -42,7 +42,9 @@ class Integrator {
   // than taken as a step of round-off length. Integrators may do this faster than repeated
   // step() calls (velocity Verlet merges the half kicks of consecutive steps).
   virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) = 0;
-  // The step the integrator would take next (s).
+  // The step size the integrator steps with now (s): the fixed step, or the macro step
+  // chosen from the current state. Not the rest of a step a sample cut short (a one-off
+  // that completes the step grid, docs/physics.md), which may come first.
   virtual double next_step_size() const = 0;
   const IntegratorStats& stats() const { return stats_; }
   // Integrator-specific figures for the run's report and the output file, as (name, value);

@@ -40,7 +40,7 @@ class Multirate : public Integrator {
   std::string kind() const override { return "multirate"; }
   double step(System& system) override;
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
-  double next_step_size() const override { return planned_step(); }
+  double next_step_size() const override { return next_step_s_; }
   std::vector<std::pair<std::string, double>> report() const override;
   void save_state(StateRecord& record) const override;
   void load_state(const StateRecord& record) override;
@@ -48,6 +48,7 @@ class Multirate : public Integrator {
   const MultirateSettings& settings() const { return settings_; }
   const JkrSubstepperStats& substep_stats() const { return substepper_.stats(); }
   std::uint64_t grown_steps() const { return grown_steps_; }  // macro steps above the base step
+  double rest_of_cut_step() const { return resume_step_s_; }  // taken next; 0: none
 
  protected:
   // The macro step to take from the system's current state.
