@@ -299,3 +299,8 @@ foreach(mode ${DEM_CHECKSUMS_CASES})
   set_tests_properties(checksums_${mode} PROPERTIES FIXTURES_REQUIRED checksums_run
                        ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
 endforeach()
+# --- issue 9: samples on their time grid ---
+# `dem run` (DEM_EXE) on the paper scene: /series/t is k * interval and ends at the end time,
+# bit for bit, for every integrator (the in-process checks are in test_run_loop).
+add_test(NAME time_grid_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_time_grid.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(time_grid_check PROPERTIES ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")

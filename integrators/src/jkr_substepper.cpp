@@ -151,7 +151,7 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
   return hi;
 }
 
-void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
+void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, double t_end_s) {
   ParticleArrays& particles = system.particles();
   collect_active_pairs(system, interval_s);
   graph::BondNetwork& bonds = *system.bonds();
@@ -217,10 +217,15 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
   const double error_scale = settings_.tolerance * range;
   if (step_s_ <= 0.0) step_s_ = std::min(interval_s, 1e-9);  // the controller corrects it at once
   double t = 0.0;
+  // The time of a point t in the interval; its end is t_end (what the macro step sets the
+  // system's time to), so that an event there is not an ulp past it.
+  auto at = [&](double t_in) { return t_in == interval_s ? t_end_s : t0_s + t_in; };
   std::vector<std::size_t>& event_pairs = event_pairs_;
   while (interval_s - t > 0.0) {
     double h = std::min(step_s_, interval_s - t);
     if (interval_s - t - h < 1e-6 * h) h = interval_s - t;  // no sliver at the end of the interval
+    const double planned = step_s_;
+    const bool ends_interval_early = h < planned;  // cut by the interval's end (a shortened macro step, say)
 
     auto trial = [&](double step) {
       for (std::size_t s = 0; s < slots; ++s) {
@@ -288,16 +293,20 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s) {
     t = (interval_s - t - h <= 0.0) ? interval_s : t + h;
     ++stats_.substeps;
     stats_.particle_substeps += slots;
-    if (!cut) step_s_ = controller_.propose(h, error_norm);  // an event-cut step says nothing of the next
+    // An event-cut step says nothing of the next; one cut by the interval's end keeps the plan
+    // unless its error asks for less, so a short interval does not shrink the carried sub-step.
+    if (!cut)
+      step_s_ = ends_interval_early ? controller_.propose_after_cut(h, error_norm, planned)
+                                    : controller_.propose(h, error_norm);
 
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
       const ActivePair& p = pairs_[q];
-      record(p, t0_s + t, p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
+      record(p, at(t), p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
                                                             : graph::BondEventKind::formed);
       changed = true;
     }
-    changed |= apply_state_conditions(t0_s + t);
+    changed |= apply_state_conditions(at(t));
     if (changed) accelerations(x_, v_, a_);
 
     // Loading history of the bonds, and the overlap bound.

@@ -45,7 +45,7 @@ double Multirate::choose_macro_step(const System& system) const {
   return std::clamp(std::min(0.5 * free_time, skin_time), base, h_max);
 }
 
-void Multirate::macro_step(System& system, double opening_kick, double h) {
+void Multirate::macro_step(System& system, double opening_kick, double h, double t_end) {
   ParticleArrays& p = system.particles();
   const auto& cohesive = system.cohesive_particles();
   cohesive_start_.resize(cohesive.size());
@@ -55,10 +55,10 @@ void Multirate::macro_step(System& system, double opening_kick, double h) {
   if (!cohesive.empty()) {
     // The cohesive particles move under the JKR forces instead of drifting.
     for (std::size_t c = 0; c < cohesive.size(); ++c) p.position[cohesive[c]] = cohesive_start_[c];
-    substepper_.integrate(system, t0, h);
+    substepper_.integrate(system, t0, h, t_end);
     for (const std::uint32_t i : cohesive) rebuild_due = rebuild_due || system.displaced_beyond_skin(i);
   }
-  system.set_time(t0 + h);
+  system.set_time(t_end);
   system.finish_drift(rebuild_due);
   system.compute_forces(System::Forces::without_cohesive);
   ++stats_.macro_steps;
@@ -72,6 +72,7 @@ void Multirate::save_state(StateRecord& r) const {
   r.set("base_step", settings_.base_step_s, "s");
   r.set("next_step", next_step_s_, "s");
   r.set("grown_steps", grown_steps_);
+  r.set("resume_step", resume_step_s_, "s", "the rest of the macro step a landing cut short, taken next (0: none)");
   substepper_.save_state(r);
 }
 
@@ -81,6 +82,7 @@ void Multirate::load_state(const StateRecord& r) {
     throw std::runtime_error("checkpoint: the base step differs from the scene's");
   next_step_s_ = r.real("next_step");
   grown_steps_ = r.count("grown_steps");
+  resume_step_s_ = r.has("resume_step") ? r.real("resume_step") : 0.0;  // absent: a dem that did not land
   substepper_.load_state(r);
 }
 
@@ -97,29 +99,39 @@ std::vector<std::pair<std::string, double>> Multirate::report() const {
 }
 
 double Multirate::step(System& system) {
-  const double h = next_step_s_;
+  const double h = planned_step();
   return advance_to(system, INFINITY, 1) ? h : 0.0;
 }
 
-std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64_t max_steps) {
-  // A remainder below this is round-off, not a step to take.
-  const double allowance = 1e-6 * settings_.base_step_s;
-  auto remaining = [&] { return t_target - system.time(); };
-  if (max_steps == 0 || remaining() <= allowance) return 0;
-  std::uint64_t steps = 0;
-  double h = std::min(next_step_s_, remaining());
-  double opening_kick = 0.5 * h;
-  for (;;) {
-    macro_step(system, opening_kick, h);
-    ++steps;
-    next_step_s_ = choose_macro_step(system);
-    if (steps == max_steps || remaining() <= allowance) {
-      system.kick(0.5 * h);  // the block's closing half kick
-      return steps;
-    }
-    const double next = std::min(next_step_s_, remaining());
-    opening_kick = 0.5 * (h + next);  // this step's closing half kick merged with the next's opening one
-    h = next;
-  }
+double Multirate::planned_step() const {
+  return resume_step_s_ > 0.0 ? std::min(resume_step_s_, next_step_s_) : next_step_s_;
 }
+
+void Multirate::note_landing(double planned, double taken) {
+  resume_step_s_ = planned - taken > kLandingAbsorption * settings_.base_step_s ? planned - taken : 0.0;
+}
+
+std::uint64_t Multirate::advance_to(System& system, double t_target, std::uint64_t max_steps) {
+  // The step that would end within this of the target (or past it) lands on the target.
+  const double landing_from = t_target - kLandingAbsorption * settings_.base_step_s;
+  std::uint64_t steps = 0;
+  double closing_kick = 0.0;  // the previous step's closing half kick, merged into the next opening one
+  while (steps < max_steps && system.time() < t_target) {
+    const double t = system.time();
+    const double planned = planned_step();
+    const bool lands = t + planned >= landing_from;
+    const double h = lands ? t_target - t : planned;
+    macro_step(system, closing_kick + 0.5 * h, h, lands ? t_target : t + h);
+    ++steps;
+    if (lands)
+      note_landing(planned, h);
+    else
+      resume_step_s_ = 0.0;
+    next_step_s_ = choose_macro_step(system);  // from the state, not from h
+    closing_kick = 0.5 * h;
+  }
+  if (steps > 0) system.kick(closing_kick);  // the block's closing half kick
+  return steps;
+}
+
 }  // namespace dem

@@ -16,6 +16,10 @@
 
 namespace dem {
 
+// A remainder up to this fraction of the (base) step between a target of advance_to and a
+// step's end is absorbed into that step: round-off, not a step worth taking.
+inline constexpr double kLandingAbsorption = 1e-6;
+
 struct IntegratorStats {
   std::uint64_t macro_steps = 0;
   std::uint64_t particle_steps = 0;  // particles advanced, summed over steps (the cost unit)
@@ -29,13 +33,18 @@ class Integrator {
   // Advance the system by one macro step; returns the step taken (s). The system's
   // forces are consistent with its state on entry and on return.
   virtual double step(System& system) = 0;
-  // Advance until the system's time reaches t_target, doing at most max_steps; returns the
-  // steps taken. A fixed step takes whole steps (the last one ends at or just past the
-  // target, within a round-off allowance of 1e-6 step); an adaptive integrator shortens its
-  // last step to land on the target. Integrators may do this faster than repeated step()
-  // calls (velocity Verlet merges the half kicks of consecutive steps).
-  virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps);
-  // The step the integrator would take next (s).
+  // Advance until the system's time is t_target, doing at most max_steps; returns the steps
+  // taken (0 when the time is already at or past t_target). The step t_target falls in is
+  // cut to end on it, and the system's time is then set to t_target itself (not t + h with
+  // its rounding): samples and end times land on their grid bit for bit. The steps keep
+  // their own grid: the rest of the cut step is the next call's first step. A remainder
+  // of at most kLandingAbsorption (base) step is absorbed into the neighbouring step rather
+  // than taken as a step of round-off length. Integrators may do this faster than repeated
+  // step() calls (velocity Verlet merges the half kicks of consecutive steps).
+  virtual std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) = 0;
+  // The step size the integrator steps with now (s): the fixed step, or the macro step
+  // chosen from the current state. Not the rest of a step a sample cut short (a one-off
+  // that completes the step grid, docs/physics.md), which may come first.
   virtual double next_step_size() const = 0;
   const IntegratorStats& stats() const { return stats_; }
   // Integrator-specific figures for the run's report and the output file, as (name, value);

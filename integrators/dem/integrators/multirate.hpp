@@ -9,7 +9,10 @@
 // One macro step: v += (H/2)(F_slow/m + g) for all particles; the cohesive particles move
 // under the JKR forces over [t, t + H] (sub-stepped), every other particle drifts
 // x += H v; F_slow at the new positions; v += (H/2)(F_slow/m + g). Consecutive half kicks
-// are merged as in velocity Verlet.
+// are merged as in velocity Verlet. The macro step that reaches a target of advance_to (a
+// sample time, the end) is cut to end on it, and the rest of it is the next macro step
+// (unless the step chosen then is shorter), so that the macro steps keep their grid through
+// a sample as the fixed step does (velocity_verlet.hpp says why).
 //
 // Macro step: the base step (integrator.dt, default t_c/50) while any linear contact is
 // active; when none is, the step grows up to integrator.max_dt but stays below half the
@@ -45,17 +48,26 @@ class Multirate : public Integrator {
   const MultirateSettings& settings() const { return settings_; }
   const JkrSubstepperStats& substep_stats() const { return substepper_.stats(); }
   std::uint64_t grown_steps() const { return grown_steps_; }  // macro steps above the base step
+  double rest_of_cut_step() const { return resume_step_s_; }  // taken next; 0: none
 
  protected:
   // The macro step to take from the system's current state.
   double choose_macro_step(const System& system) const;
-  // One macro step of length h with opening kick `opening_kick`, forces recomputed at the end.
-  void macro_step(System& system, double opening_kick, double h);
+  // The next macro step: the rest of one a landing cut short, else the chosen one.
+  double planned_step() const;
+  // After a step of `taken` that landed on a target where `planned` was planned: the rest
+  // is taken next (none when it is within the landing absorption).
+  void note_landing(double planned, double taken);
+  // One macro step of length h with opening kick `opening_kick`, forces recomputed at the
+  // end, where the system's time is set to t_end (t + h, or the target a shortened step
+  // lands on, exactly).
+  void macro_step(System& system, double opening_kick, double h, double t_end);
 
   MultirateSettings settings_;
   JkrSubstepper substepper_;
   std::vector<Vec3> cohesive_start_;
   double next_step_s_ = 0.0;
+  double resume_step_s_ = 0.0;  // the rest of the macro step the last landing cut short (0: none)
   std::uint64_t grown_steps_ = 0;
 };
 
