@@ -265,6 +265,9 @@ if(NOT DEM_SANITIZE)
            COMMAND ${DEM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/run_tutorial.py --dem $<TARGET_FILE:dem>
                    --work ${CMAKE_CURRENT_BINARY_DIR}/tutorial)
   set_tests_properties(user_surprises tutorial PROPERTIES ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+  # pvpython under xvfb-run aborted once in OpenGL set-up while the suite ran in parallel (not
+  # when the test ran alone): the rendering step runs with nothing else beside it.
+  set_tests_properties(tutorial PROPERTIES RUN_SERIAL TRUE)
 endif()
 # --- issue 9: checksums on the raw data, dem verify, --resume refusing damaged files ---
 dem_add_test(test_run_file_check test_main.cpp test_run_file_check.cpp)
