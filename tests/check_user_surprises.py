@@ -304,6 +304,11 @@ def _():
 
 @check("kill9_loses_little", "a kill -9 loses up to one period of work (the default checkpoint interval)")
 def _():
+    # By default: dem run checkpoints every 60 s of wall time (whatever the bed's size)...
+    default = re.search(r"--checkpoint-every\s+\S*?=(\d+)", dem("run", "--help").stdout)
+    expect(default is not None and 0 < int(default.group(1)) <= 60,
+           f"no wall-clock checkpoint by default: {default.group(0) if default else 'no --checkpoint-every'}")
+    # ... and the mechanism, with a second instead of a minute: a kill -9 after 5 s.
     d = fresh("kill9")
     out = d / "run.h5"
     p = subprocess.Popen([str(EXE), "run", PAPER, "--set", "run.periods=1", "--checkpoint-every", "1", "--quiet",
@@ -326,7 +331,7 @@ def _():
 def _():
     d = fresh("hybrid_speed")
     gas = SRC / "data/scenes/granular_gas.toml"
-    r = dem("run", gas, "--set", "integrator.kind=hybrid", "--set", "run.time=0.002", "--out", d / "h.h5")
+    r = dem("run", gas, "--set", "integrator.kind=hybrid", "--set", "run.periods=0.2", "--out", d / "h.h5")
     expect(r.returncode == 0, r.stderr.strip()[-300:])
     with h5py.File(d / "h.h5") as f:
         n = int(f.attrs["n_particles"])
