@@ -247,7 +247,8 @@ int run_command(const RunRequest& request) {
                       output_path.c_str(), t);
           return 0;
         }
-        // A fixed step may end up to one step past the end time.
+        // Runs now end at their end time; a file written before that (dem 0.1.0 before the time
+        // grid) may hold a checkpoint up to one step past it.
         if (t > scene.end_time_s + integrator->next_step_size()) {
           std::fprintf(stderr, "dem: cannot resume %s: its checkpoint is at t = %.9g s, after the end time %.9g s\n",
                        output_path.c_str(), t, scene.end_time_s);
