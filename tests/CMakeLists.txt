@@ -138,26 +138,31 @@ execute_process(COMMAND ${DEM_PYTHON} -c "import pandas, networkx" RESULT_VARIAB
 if(NOT DEM_PYTHON_PANDAS EQUAL 0)
   message(FATAL_ERROR "${DEM_PYTHON} cannot import pandas and networkx (Debian packages python3-pandas, python3-networkx)")
 endif()
-# Two short runs of the paper's scene with snapshots and 51 samples: at phi = 17 (the first
-# shock breaks bonds: 62 ruptures) and at phi = 0.01 (27 ruptures), so that bonds_at() is
-# checked on ruptures as well as formations.
-set(DEM_PYTHON_RUN_ARGS run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05
-    --set output.snapshot_interval=1e-4 --set output.series_interval=1e-5 --quiet --force)
-set(DEM_PYTHON_RUN ${CMAKE_CURRENT_BINARY_DIR}/python_reader.h5)
-set(DEM_PYTHON_RUN_PHI ${CMAKE_CURRENT_BINARY_DIR}/python_reader_phi0.01.h5)
-add_test(NAME python_reader_run COMMAND dem ${DEM_PYTHON_RUN_ARGS} --out ${DEM_PYTHON_RUN})
-add_test(NAME python_reader_run_phi COMMAND dem ${DEM_PYTHON_RUN_ARGS} --set vibration.phi=0.01 --out ${DEM_PYTHON_RUN_PHI})
-set_tests_properties(python_reader_run python_reader_run_phi PROPERTIES FIXTURES_SETUP python_reader)
-# Every dataset and attribute through dem_h5 against h5py, the nearest snapshot, bonds_at()
-# against a replay of the events and /series/bond_count. No __pycache__ in the source tree.
-add_test(NAME python_reader_check
-         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_python_reader.py ${DEM_PYTHON_RUN} ${DEM_PYTHON_RUN_PHI})
-# Every script of examples/ on the run, its output checked (PNG size read back).
-add_test(NAME python_examples_check
-         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_examples.py ${DEM_PYTHON_RUN}
-                 ${CMAKE_CURRENT_BINARY_DIR}/python_examples)
-set_tests_properties(python_reader_check python_examples_check PROPERTIES FIXTURES_REQUIRED python_reader
-                     ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+# Release only: the reader and the examples are Python, the same in both builds, and the
+# writer that makes their files runs under the sanitizers in paper_scene_short_run, viz_*
+# and checksums_* (keeps the sanitizer suite within its time).
+if(NOT DEM_SANITIZE)
+  # Two short runs of the paper's scene with snapshots and 51 samples: at phi = 17 (the first
+  # shock breaks bonds: 62 ruptures) and at phi = 0.01 (27 ruptures), so that bonds_at() is
+  # checked on ruptures as well as formations.
+  set(DEM_PYTHON_RUN_ARGS run ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml --set run.periods=0.05
+      --set output.snapshot_interval=1e-4 --set output.series_interval=1e-5 --quiet --force)
+  set(DEM_PYTHON_RUN ${CMAKE_CURRENT_BINARY_DIR}/python_reader.h5)
+  set(DEM_PYTHON_RUN_PHI ${CMAKE_CURRENT_BINARY_DIR}/python_reader_phi0.01.h5)
+  add_test(NAME python_reader_run COMMAND dem ${DEM_PYTHON_RUN_ARGS} --out ${DEM_PYTHON_RUN})
+  add_test(NAME python_reader_run_phi COMMAND dem ${DEM_PYTHON_RUN_ARGS} --set vibration.phi=0.01 --out ${DEM_PYTHON_RUN_PHI})
+  set_tests_properties(python_reader_run python_reader_run_phi PROPERTIES FIXTURES_SETUP python_reader)
+  # Every dataset and attribute through dem_h5 against h5py, the nearest snapshot, bonds_at()
+  # against a replay of the events and /series/bond_count. No __pycache__ in the source tree.
+  add_test(NAME python_reader_check
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_python_reader.py ${DEM_PYTHON_RUN} ${DEM_PYTHON_RUN_PHI})
+  # Every script of examples/ on the run, its output checked (PNG size read back).
+  add_test(NAME python_examples_check
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_examples.py ${DEM_PYTHON_RUN}
+                   ${CMAKE_CURRENT_BINARY_DIR}/python_examples)
+  set_tests_properties(python_reader_check python_examples_check PROPERTIES FIXTURES_REQUIRED python_reader
+                       ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+endif()
 
 # --- issue 9: the command line (dem run / bench / study), batch log, --version, install ---
 # test_cli reads run files back (the batch log against /series) and knows the version.
@@ -305,5 +310,9 @@ endforeach()
 # --- issue 9: samples on their time grid ---
 # `dem run` (DEM_EXE) on the paper scene: /series/t is k * interval and ends at the end time,
 # bit for bit, for every integrator (the in-process checks are in test_run_loop).
-add_test(NAME time_grid_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_time_grid.py ${PROJECT_SOURCE_DIR})
-set_tests_properties(time_grid_check PROPERTIES ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
+# Release only: four runs of the paper's bed (87 s under the sanitizers); the same stepping
+# code runs under the sanitizers in test_run_loop's time-grid cases.
+if(NOT DEM_SANITIZE)
+  add_test(NAME time_grid_check COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_time_grid.py ${PROJECT_SOURCE_DIR})
+  set_tests_properties(time_grid_check PROPERTIES ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>")
+endif()
