@@ -250,11 +250,14 @@ foreach(check extxyz lammps xdmf bad-input)
 endforeach()
 set_tests_properties(viz_xdmf_paraview ${DEM_VIZ_PAPER_TESTS} PROPERTIES FIXTURES_REQUIRED viz_paper)
 # A run killed with kill -9 after 8 snapshots: its sidecar opens with the snapshots flushed;
-# resumed, with all 41.
-add_test(NAME viz_killed_and_resumed
-         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py killed
-                 ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${DEM_VIZ_DIR}/killed)
-set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}" FIXTURES_REQUIRED viz_folder)
+# resumed, with all 41. Release only (31 s under the sanitizers, which keep their time for
+# the writer's resume path in test_restart; the sidecar's text is in test_snapshot_extras).
+if(NOT DEM_SANITIZE)
+  add_test(NAME viz_killed_and_resumed
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py killed
+                   ${PROJECT_SOURCE_DIR}/data/scenes/paper.toml ${DEM_VIZ_DIR}/killed)
+  set_tests_properties(viz_killed_and_resumed PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}" FIXTURES_REQUIRED viz_folder)
+endif()
 
 # --- issue 9: every item of its "Why" list, and the tutorial ---
 # One check per surprise a new user met (tests/check_user_surprises.py: each fails with the dem

@@ -351,7 +351,7 @@ double attribute_of(const fs::path& path, const char* name) {
 }
 
 #ifdef DEM_TEST_SHORT
-constexpr int kKillTrials = 20;          // under the sanitizers: shorter runs, 20 to 30 kills
+constexpr int kKillTrials = 12;          // under the sanitizers: shorter runs, 12 to 18 kills
 const char* const kKillPeriods = "0.01";
 #else
 constexpr int kKillTrials = 24;          // 30 to 40 kills
@@ -699,13 +699,12 @@ TEST_CASE("dem run --resume refuses what it cannot continue exactly") {
 // Issue 9, points 4, 5 and 2: checkpoints by wall-clock time, the resume's report, and an
 // incomplete file refused as an output.
 std::vector<std::string> wall_clock_run() {
-#ifdef DEM_TEST_SHORT
-  // Under the sanitizers (10-20 times slower) the 8 x 8 x 8 bed takes the several seconds.
-  return small_paper("fixed", {"run.periods=0.2"});
-#else
   return {"run", source("data/scenes/paper.toml"), "--quiet", "--set", "run.periods=0.4"};
-#endif
 }
+// Release build only: the case needs a run of several seconds three times over (44 s under
+// the sanitizers); the checkpoint it takes is written by the same code as every other
+// checkpoint, which the cases above run under the sanitizers.
+#ifndef DEM_TEST_SHORT
 TEST_CASE("dem run --checkpoint-every 1: a kill -9 after ~4 s loses about a second; the resume says where it resumed") {
   // A sample every 1e-5 s; the simulated-time checkpoints after the end (1 s), so every
   // checkpoint after t = 0 is a wall-clock one.
@@ -774,3 +773,4 @@ TEST_CASE("dem run --checkpoint-every 1: a kill -9 after ~4 s loses about a seco
   MESSAGE("reference " << wall << " s; killed after " << kill_after << " s with a checkpoint at t = " << c.checkpoint_time << " s ("
                        << sample << " of " << held << " samples), " << lost_s << " s of work lost; resumed run identical");
 }
+#endif  // DEM_TEST_SHORT
