@@ -507,7 +507,7 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
                 << " launches finished before their kill; reference runs "
                 << wall["fixed"] << " / " << wall["multirate"] << " / " << wall["hybrid"] << " s; "
                 << seconds_since(t_start) << " s in all");
-  CHECK(kills >= 20);
+  CHECK(kills >= kKillTrials);  // every trial killed at least once (a launch that finished first is retried)
   CHECK(identical == kKillTrials);
 }
 
