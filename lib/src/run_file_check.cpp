@@ -7,6 +7,7 @@
 // dataset's chunk index (which has no checksum; check_chunk_index) and its data whole.
 // What stays unchecked: the variable-length strings in the global heap (docs/output.md).
 #include "dem/io/run_file_check.hpp"
+#include "hdf5_handle.hpp"
 
 #include <hdf5.h>
 #include <sys/wait.h>
@@ -27,23 +28,7 @@
 namespace dem {
 namespace {
 
-// Owns one HDF5 identifier.
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-  ~Handle() {
-    if (id_ >= 0) closer_(id_);
-  }
-  hid_t get() const { return id_; }
-  bool valid() const { return id_ >= 0; }
-
- private:
-  hid_t id_;
-  Closer closer_;
-};
+using Handle = Hdf5Handle;
 
 // The first object that failed, and why.
 struct Failure {

@@ -1,5 +1,6 @@
 // Reading a run file's snapshots with the HDF5 C API (layout: docs/output.md).
 #include "dem/io/snapshot_file.hpp"
+#include "hdf5_handle.hpp"
 
 #include <hdf5.h>
 
@@ -10,23 +11,7 @@
 namespace dem {
 namespace {
 
-// Owns one HDF5 identifier.
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, H5I_INVALID_HID)), closer_(o.closer_) {}
-  ~Handle() {
-    if (id_ >= 0) closer_(id_);
-  }
-  hid_t get() const { return id_; }
-
- private:
-  hid_t id_;
-  Closer closer_;
-};
+using Handle = Hdf5Handle;
 
 // The innermost message of the HDF5 error stack (the cause); clears the stack.
 std::string hdf5_cause() {
