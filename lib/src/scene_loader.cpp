@@ -1158,6 +1158,41 @@ std::string choice(const Node& n, std::string_view k, const std::vector<std::str
   return s;
 }
 
+// particles.agglomerate.select and count: with select = "nearest", the `count` particles
+// (default: the `selected` ones the radius chose) nearest the centre particle, out of the
+// `available` of the lattice or the file (`of_what`); `limit_keys` are blamed for the limit
+// when they were set. Applied by select_nearest_agglomerate() once the initial state is known.
+std::optional<Scene::NearestAgglomerate> read_nearest_selection(const Node& agg, std::uint32_t centre_id,
+                                                                std::size_t selected, std::size_t available,
+                                                                const std::string& of_what,
+                                                                const std::vector<std::string>& limit_keys,
+                                                                std::uint32_t agglomerate_material,
+                                                                std::uint32_t other_material) {
+  if (choice(agg, "select", {"radius", "nearest"}, "radius") != "nearest") {
+    if (agg.has("count"))
+      agg.fail_derived("count", {agg.key("select")},
+                       "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
+                       "radius decides");
+    return std::nullopt;
+  }
+  Scene::NearestAgglomerate sel;
+  sel.centre_id = centre_id;
+  sel.count = selected;
+  if (const Value* x = agg.find("count")) {
+    if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(available))
+      agg.fail_derived("count", limit_keys,
+                       fmt::format("expected an integer from 2 to the {} {} particles, got {}", of_what, available,
+                                   describe(*x)));
+    sel.count = static_cast<std::size_t>(x->as_integer());
+  } else {
+    agg.put_default("count", Value(static_cast<std::int64_t>(sel.count)));
+  }
+  sel.material = agglomerate_material;
+  sel.other_material = other_material;
+  return sel;
+}
+
+
 std::optional<bool> opt_bool(const Node& n, std::string_view k) {
   const Value* x = n.find(k);
   if (x == nullptr) return std::nullopt;
@@ -1627,26 +1662,8 @@ Loaded build_scene(Value& root, Reporter& rep) {
           ++selected;
         }
       }
-      if (choice(*agg, "select", {"radius", "nearest"}, "radius") == "nearest") {
-        Scene::NearestAgglomerate sel;
-        sel.centre_id = centre_id;
-        sel.count = selected;
-        if (const Value* x = agg->find("count")) {
-          if (!x->is_integer() || x->as_integer() < 2 ||
-              x->as_integer() > static_cast<std::int64_t>(s.particles.size()))
-            agg->fail("count", fmt::format("expected an integer from 2 to the file's {} particles, got {}",
-                                           s.particles.size(), describe(*x)));
-          sel.count = static_cast<std::size_t>(x->as_integer());
-        } else {
-          agg->put_default("count", Value(static_cast<std::int64_t>(sel.count)));
-        }
-        sel.material = agg_material;
-        sel.other_material = bed_material;
-        s.agglomerate_nearest = sel;
-      } else if (agg->has("count")) {
-        agg->fail_derived("count", {agg->key("select")}, "particles.agglomerate.count goes with select = \"nearest\"; "
-                                                         "with select = \"radius\" the radius decides");
-      }
+      s.agglomerate_nearest = read_nearest_selection(*agg, centre_id, selected, s.particles.size(), "file's", {},
+                                                     agg_material, bed_material);
     }
   } else {
     for (const char* k : {"file_format", "type_materials"})
@@ -1755,27 +1772,9 @@ Loaded build_scene(Value& root, Reporter& rep) {
       }
       // select = "nearest": the `count` particles nearest the centre particle in the initial
       // state (after particles.from_run), applied by select_nearest_agglomerate().
-      if (choice(*agg, "select", {"radius", "nearest"}, "radius") == "nearest") {
-        Scene::NearestAgglomerate sel;
-        sel.centre_id = static_cast<std::uint32_t>(centre[0] + counts[0] * (centre[1] + counts[1] * centre[2]));
-        sel.count = selected;
-        if (const Value* x = agg->find("count")) {
-          if (!x->is_integer() || x->as_integer() < 2 || x->as_integer() > static_cast<std::int64_t>(nx * ny * nz))
-            agg->fail_derived("count", {lattice->key("counts")},
-                              fmt::format("expected an integer from 2 to the lattice's {} particles, got {}",
-                                          nx * ny * nz, describe(*x)));
-          sel.count = static_cast<std::size_t>(x->as_integer());
-        } else {
-          agg->put_default("count", Value(static_cast<std::int64_t>(sel.count)));
-        }
-        sel.material = agg_material;
-        sel.other_material = material;
-        s.agglomerate_nearest = sel;
-      } else if (agg->has("count")) {
-        agg->fail_derived("count", {agg->key("select")},
-                          "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
-                          "radius decides");
-      }
+      s.agglomerate_nearest = read_nearest_selection(
+          *agg, static_cast<std::uint32_t>(centre[0] + counts[0] * (centre[1] + counts[1] * centre[2])), selected,
+          nx * ny * nz, "lattice's", {lattice->key("counts")}, agg_material, material);
     }
     for (std::size_t k = 0; k < nz; ++k) {
       for (std::size_t j = 0; j < ny; ++j) {
