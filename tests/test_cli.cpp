@@ -411,7 +411,14 @@ TEST_CASE("issue 9: an output folder that is missing, not a folder or not writab
     fs::permissions(scratch_dir(), fs::perms::all);
     fs::permissions(dir, fs::perms::all);
   }
-  const Result unwritable = run("run " + scene + " --out " + quote((locked / "run.h5").string()), prefix);
+  // nobody reads the scene from a copy in `dir`: the source tree may sit in a folder only its
+  // owner can enter (a clone in a mktemp -d folder, mode 0700).
+  const fs::path scene_copy = dir / "paper.toml";
+  fs::copy_file(paper_scene(), scene_copy, fs::copy_options::overwrite_existing);
+  fs::permissions(scene_copy, fs::perms::all);
+  const std::string scene_for_nobody = quote(scene_copy.string()) + kSmallBed + " --set run.periods=0.001 --quiet";
+  const Result unwritable =
+      run("run " + scene_for_nobody + " --out " + quote((locked / "run.h5").string()), prefix);
   CAPTURE(unwritable.output);
   CHECK(unwritable.status == 2);
   CHECK(unwritable.output.find("folder " + locked.string() + " is not writable") != std::string::npos);
