@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <numbers>
+#include <stdexcept>
 #include <utility>
 
 #include "dem/scene/scene_loader.hpp"
@@ -12,6 +13,16 @@ namespace dem {
 
 double Material::mass_kg() const {
   return density_kg_per_m3 * std::numbers::pi * diameter_m * diameter_m * diameter_m / 6.0;
+}
+
+double Material::mass_kg(double diameter) const {
+  return density_kg_per_m3 * std::numbers::pi * diameter * diameter * diameter / 6.0;
+}
+
+double ContactModelChoice::parameter(std::string_view key) const {
+  for (const auto& [k, value] : parameters)
+    if (k == key) return value;
+  throw std::out_of_range(fmt::format("contact model {}: no parameter {}", model, key));
 }
 
 std::string Scene::file_of(std::string_view key) const {

@@ -29,9 +29,16 @@ struct Material {
   double poisson_ratio = 0.0;
   bool cohesive = false;
   double surface_energy_j_per_m2 = 0.0;  // only meaningful when cohesive
+  // Polydisperse material: each lattice particle of it draws its diameter uniformly from
+  // [diameter_min, diameter_max] (materials.NAME.diameter_min / diameter_max, seeded by
+  // particles.lattice.seed); unset: every particle has `diameter`. `diameter` is the
+  // nominal size (the reference d of the scene's scales).
+  std::optional<double> diameter_min_m;
+  std::optional<double> diameter_max_m;
 
   double radius_m() const { return 0.5 * diameter_m; }
-  double mass_kg() const;  // density * pi d^3 / 6
+  double mass_kg() const;  // density * pi d^3 / 6, at the nominal diameter
+  double mass_kg(double diameter) const;  // density * pi diameter^3 / 6
 };
 
 // [contact.linear]: linear spring-dashpot for every pair that is not agglomerate-agglomerate.
@@ -48,18 +55,56 @@ struct JkrContactSettings {
   ModulusMixing modulus_mixing = ModulusMixing::standard;
 };
 
-// [walls.bottom]: smooth wall below the particles, linear spring on R - (z - z_w).
-struct BottomWallSettings {
-  double stiffness_n_per_m = 0.0;  // default: contact.linear.stiffness
+// The normal law of the pairs that are not JKR pairs ([contact] normal), and of the wall.
+enum class NormalLawKind { linear_spring_dashpot, hertz };
+
+// [contact.hertz]: Hertz normal contact with Tsuji damping (E*, R* from the materials).
+struct HertzContactSettings {
+  double restitution = 1.0;  // target of the Tsuji damping (1: undamped)
 };
 
-// [vibration]: z_w(t) = offset + A sin(2 pi f t + phase). Needs [walls.bottom].
+// A tangential or rolling sub-model chosen by name ([contact.tangential], [contact.rolling];
+// docs/scene.md), with every parameter the model declares resolved (defaults filled), in SI
+// units. model "none" has no parameters. The names and parameters come from the contact law
+// registry (dem/contact/law_catalog.hpp), so the scene reader knows no law by name.
+struct ContactModelChoice {
+  std::string model = "none";
+  std::vector<std::pair<std::string, double>> parameters;  // (key, value) in the model's declared order
+  bool is_none() const { return model == "none"; }
+  // The value of a declared parameter; throws std::out_of_range for a key it does not have.
+  double parameter(std::string_view key) const;
+};
+
+// [walls.bottom]: smooth wall below the particles, normal law on R - (z - z_w).
+struct BottomWallSettings {
+  NormalLawKind normal = NormalLawKind::linear_spring_dashpot;  // walls.bottom.normal
+  double stiffness_n_per_m = 0.0;  // linear: default contact.linear.stiffness
+  double restitution = 1.0;        // the wall's normal restitution (1: the paper's elastic wall)
+  // The wall's elastic constants, for a Hertz normal law or a Mindlin tangential law at the
+  // wall (required then; an error otherwise).
+  std::optional<double> youngs_modulus_pa;
+  std::optional<double> poisson_ratio;
+  // The tangential and rolling laws act at the wall too when true (default: true when
+  // [contact.tangential] / [contact.rolling] name a model).
+  bool friction = true;
+};
+
+// One sinusoidal term of the wall's motion.
+struct Harmonic {
+  double frequency_hz = 0.0;
+  double amplitude_m = 0.0;
+  double phase_rad = 0.0;
+};
+
+// [vibration]: z_w(t) = offset + A sin(2 pi f t + phase) + sum_k A_k sin(2 pi f_k t + phase_k).
+// Needs [walls.bottom]. Without [[vibration.harmonics]] the waveform is the paper's sinusoid.
 struct VibrationSettings {
   double frequency_hz = 0.0;
   double amplitude_m = 0.0;  // resolved from phi when phi is given
   double phase_rad = 0.0;
   double offset_m = 0.0;
   std::optional<double> phi;  // as given in the scene, if given
+  std::vector<Harmonic> harmonics;  // [[vibration.harmonics]]: further terms (a sum of sinusoids)
 };
 
 // [walls.top]: reflective plane at z.
@@ -72,6 +117,11 @@ struct ParticleSpec {
   Vec3 velocity_m_per_s;
   std::uint32_t material = 0;  // index into Scene::materials
   bool prescribed = false;     // moves at its initial velocity whatever the forces (infinite mass)
+  // The particle's own diameter: the material's `diameter`, a draw from the material's
+  // diameter distribution, or the list entry's `diameter` (polydisperse scenes).
+  double diameter_m = 0.0;
+  Vec3 angular_velocity_rad_per_s;  // [[particles.list]] angular_velocity; used only when a law rotates
+  double radius_m() const { return 0.5 * diameter_m; }
 };
 
 struct Scene {
@@ -94,8 +144,12 @@ struct Scene {
   std::optional<double> gravity_m_per_s2;  // [gravity] acceleration, along -z
 
   std::vector<Material> materials;
+  NormalLawKind normal_law = NormalLawKind::linear_spring_dashpot;  // [contact] normal
   LinearContactSettings linear;
+  HertzContactSettings hertz;  // used when normal_law is hertz (or the wall's normal is)
   std::optional<JkrContactSettings> jkr;
+  ContactModelChoice tangential;  // [contact.tangential]: every pair (and the wall); "none" by default
+  ContactModelChoice rolling;     // [contact.rolling]
 
   std::optional<BottomWallSettings> bottom_wall;
   std::optional<VibrationSettings> vibration;
