@@ -2,6 +2,8 @@ add_library(dem_lib
   src/neighbor_search.cpp
   src/system.cpp
   src/observables.cpp
+  src/contact_terms.cpp
+  src/law_catalog.cpp
   src/pair_models.cpp
   src/scene.cpp
   src/scene_loader.cpp

@@ -107,7 +107,7 @@ TEST_CASE("a scene without cohesive particles builds no bond network and no JKR 
   CHECK(sys.bonds() == nullptr);
   CHECK(sys.cohesive_particles().empty());
   REQUIRE(sys.pair_terms().size() == 1);
-  CHECK_FALSE(sys.pair_terms()[0]->cohesive());
+  CHECK_FALSE(sys.pair_terms()[0]->bonding());
   CHECK(sys.pair_terms()[0]->name().find("hertz_jkr") == std::string::npos);
   CHECK(sys.bottom_wall() == nullptr);
   CHECK(sys.top_wall() == nullptr);
@@ -120,7 +120,7 @@ TEST_CASE("a scene without cohesive particles builds no bond network and no JKR 
   System with_jkr(cohesive);
   REQUIRE(with_jkr.bonds() != nullptr);
   REQUIRE(with_jkr.pair_terms().size() == 1);
-  CHECK(with_jkr.pair_terms()[0]->cohesive());
+  CHECK(with_jkr.pair_terms()[0]->bonding());
   // The two touch at t = 0 (round-off allowance): one bond formed at t = 0.
   CHECK(with_jkr.bonds()->bond_count() == 1);
   REQUIRE(with_jkr.bonds()->event_count() == 1);

@@ -17,6 +17,7 @@
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/contact/pair_models.hpp"
+#include "dem/forces/contact_terms.hpp"
 #include "dem/forces/walls.hpp"
 #include "dem/periodic_box.hpp"
 
@@ -426,6 +427,11 @@ ArkodeReference::Impl::Impl(const Scene& scene, ReferenceSettings s) : settings(
     throw std::invalid_argument(fmt::format("ArkodeReference: {} particles; the reference integrates at most {} "
                                             "(an O(N^2) pair loop for small systems)", n, kMaxParticles));
   if (scene.top_wall) throw std::invalid_argument("ArkodeReference: a reflective top wall is not supported");
+  if (scene_needs_rotation(scene))
+    throw std::invalid_argument("ArkodeReference: smooth spheres only (the scene has a tangential or rolling law)");
+  if (scene.normal_law != NormalLawKind::linear_spring_dashpot ||
+      (scene.bottom_wall && scene.bottom_wall->normal != NormalLawKind::linear_spring_dashpot))
+    throw std::invalid_argument("ArkodeReference: linear spring-dashpot and Hertz-JKR pairs only");
   if (settings.order != 8 && settings.order != 6)
     throw std::invalid_argument(fmt::format("ArkodeReference: order {}: choose 8 or 6", settings.order));
   lx = scene.x_length_m;
@@ -434,8 +440,9 @@ ArkodeReference::Impl::Impl(const Scene& scene, ReferenceSettings s) : settings(
   for (const ParticleSpec& p : scene.particles) {
     const Material& mat = scene.materials.at(p.material);
     x0.push_back(p.position_m);
-    radius.push_back(mat.radius_m());
-    mass.push_back(mat.mass_kg());
+    const double diameter = particle_diameter(scene, p);
+    radius.push_back(0.5 * diameter);
+    mass.push_back(mat.mass_kg(diameter));
     inverse_mass.push_back(dem::inverse_mass(scene, p));
   }
   double largest_contact = 0.0;
@@ -449,13 +456,18 @@ ArkodeReference::Impl::Impl(const Scene& scene, ReferenceSettings s) : settings(
       // of the contact distance across the periodic boundary too.
       const double sx = std::round((x0[i].x - x0[j].x) / lx), sy = std::round((x0[i].y - x0[j].y) / ly);
       p.base_m = {(x0[i].x - sx * lx) - x0[j].x, (x0[i].y - sy * ly) - x0[j].y, x0[i].z - x0[j].z};
+      // The pair's own laws: the materials' at their nominal sizes, rescaled to two particles of other sizes.
       const PairModel model = pair_model(scene, scene.particles[i].material, scene.particles[j].material);
+      const PairScales scales = pair_scales(radius[i], radius[j], mass[i], mass[j]);
+      const bool nominal = scales.contact_distance_m == model.scales.contact_distance_m;
       if (model.jkr) {
         p.jkr.emplace(*model.jkr);
-        p.contact_distance_m = model.jkr->contact_distance_m;
+        if (!nominal) *p.jkr = p.jkr->rescaled(scales);
+        p.contact_distance_m = p.jkr->contact_distance();
       } else {
         p.linear.emplace(*model.linear);
-        p.contact_distance_m = model.linear->contact_distance_m;
+        if (!nominal) *p.linear = p.linear->rescaled(scales);
+        p.contact_distance_m = p.linear->contact_distance();
       }
       largest_contact = std::max(largest_contact, p.contact_distance_m);
       pairs.push_back(std::move(p));

@@ -41,7 +41,7 @@ void JkrSubstepper::load_state(const StateRecord& r) {
 
 double JkrSubstepper::overlap(const ActivePair& p, const std::vector<Vec3>& x) const {
   const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
-  return p.term->law().contact_distance() - norm(d);
+  return p.law.contact_distance() - norm(d);
 }
 
 double JkrSubstepper::normal_velocity(const ActivePair& p, const std::vector<Vec3>& x,
@@ -64,12 +64,11 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
     }
     return static_cast<std::uint32_t>(slot_of_[i]);
   };
-  for (PairTerm<HertzJkr>* term : system.cohesive_terms()) {
-    const HertzJkr& law = term->law();
-    const double range = law.zero_load_overlap() - law.rupture_overlap();
-    jkr_range_m_ = std::min(jkr_range_m_, range);
-    const auto& states = term->pair_states();
+  for (BondingPairTerm* term : system.fast_group()) {
+    const auto& states = term->bond_states();
     for_each_listed_pair(*term->list(), particles.position.data(), system.images(), [&](const ListedPair& pair) {
+      const HertzJkr law = term->normal_law_of(pair.i, pair.j, particles);
+      const double range = law.zero_load_overlap() - law.rupture_overlap();
       bool active = states[pair.k].bonded;
       if (!active) {
         // Able to touch within the interval: the gap closes at most at the relative speed
@@ -79,8 +78,10 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
         const double closing = norm(particles.velocity[pair.i] - particles.velocity[pair.j]);
         active = gap <= 2.0 * closing * interval_s + range;
       }
-      if (active)
-        pairs_.push_back({term, pair.k, slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
+      if (active) {
+        pairs_.push_back({term, law, pair.k, slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
+        jkr_range_m_ = std::min(jkr_range_m_, range);
+      }
     });
   }
 }
@@ -89,11 +90,11 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<
                                   std::vector<Vec3>& a) const {
   std::fill(a.begin(), a.end(), Vec3{});
   for (const ActivePair& p : pairs_) {
-    if (!p.term->pair_states()[p.k].bonded) continue;
+    if (!p.term->bond_states()[p.k].bonded) continue;
     const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
     const double r = norm(d);
     const Vec3 n = d * (1.0 / r);
-    const HertzJkr& law = p.term->law();
+    const HertzJkr& law = p.law;
     const double overlap_m = law.contact_distance() - r;
     const double force = law.bonded_force(overlap_m, dot(v[p.slot_i] - v[p.slot_j], n));
     a[p.slot_i] += n * (force * inverse_mass_[p.slot_i]);
@@ -103,8 +104,8 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<
 
 JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, double overlap_before,
                                                       double overlap_after) const {
-  const HertzJkr& law = p.term->law();
-  if (p.term->pair_states()[p.k].bonded)
+  const HertzJkr& law = p.law;
+  if (p.term->bond_states()[p.k].bonded)
     return overlap_before >= law.rupture_overlap() && overlap_after < law.rupture_overlap() ? EventKind::rupture
                                                                                               : EventKind::none;
   return !law.touches(overlap_before) && law.touches(overlap_after) ? EventKind::touch : EventKind::none;
@@ -114,7 +115,7 @@ JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, doubl
 // the sub-step's position polynomial, by the Illinois variant of regula falsi (bracketed,
 // superlinear) down to event_bracket(h). Returns the bracket end past the event.
 double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h) const {
-  const HertzJkr& law = p.term->law();
+  const HertzJkr& law = p.law;
   const double target = kind == EventKind::touch ? -law.touch_tolerance() : law.rupture_overlap();
   const Vec3 xi = x_[p.slot_i], xj = x_[p.slot_j] + p.image;
   const Vec3 vi = v_[p.slot_i], vj = v_[p.slot_j];
@@ -181,25 +182,20 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
 
   // Apply the bond transitions that hold at time t (state conditions, not crossings).
   auto record = [&](const ActivePair& p, double t, graph::BondEventKind kind) {
-    auto& state = p.term->pair_states()[p.k];
-    graph::BondEvent e;
-    e.time_s = t;
-    e.i = particles.id[moved_[p.slot_i]];
-    e.j = particles.id[moved_[p.slot_j]];
-    e.kind = kind;
-    e.overlap_m = overlap(p, x_);
-    e.normal_velocity_m_per_s = normal_velocity(p, x_, v_);
+    auto& state = p.term->bond_states()[p.k];
+    const double overlap_m = overlap(p, x_);
     state.bonded = kind == graph::BondEventKind::formed;
-    state.max_overlap_m = std::max(0.0, e.overlap_m);
-    bonds.record(e);
+    state.max_overlap_m = std::max(0.0, overlap_m);
+    bonds.record_transition(t, particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]], kind, overlap_m,
+                            normal_velocity(p, x_, v_));
     ++stats_.events;
   };
   auto apply_state_conditions = [&](double t) {
     bool changed = false;
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
-      const HertzJkr& law = p.term->law();
-      const bool bonded = p.term->pair_states()[p.k].bonded;
+      const HertzJkr& law = p.law;
+      const bool bonded = p.term->bond_states()[p.k].bonded;
       if (!bonded && law.touches(overlap_now_[q])) {
         record(p, t, graph::BondEventKind::formed);
         changed = true;
@@ -302,7 +298,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
       const ActivePair& p = pairs_[q];
-      record(p, at(t), p.term->pair_states()[p.k].bonded ? graph::BondEventKind::ruptured
+      record(p, at(t), p.term->bond_states()[p.k].bonded ? graph::BondEventKind::ruptured
                                                             : graph::BondEventKind::formed);
       changed = true;
     }
@@ -312,8 +308,8 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     // Loading history of the bonds, and the overlap bound.
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
-      auto& state = p.term->pair_states()[p.k];
-      const double cd = p.term->law().contact_distance();
+      auto& state = p.term->bond_states()[p.k];
+      const double cd = p.law.contact_distance();
       if (overlap_now_[q] > System::kOverlapLimitFraction * cd) {
         throw NumericalError(fmt::format("overlap of particles {} and {} reached {:.4g} m ({:.3g} of the contact "
                                          "distance; the bound is {}) at t = {:.12g} s",

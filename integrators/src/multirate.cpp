@@ -8,7 +8,7 @@ namespace dem {
 
 Multirate::Multirate(System& system, MultirateSettings settings)
     : settings_(settings), substepper_(settings.substeps) {
-  system.compute_forces(System::Forces::without_cohesive);
+  system.compute_forces(ForceGroup::slow);
   next_step_s_ = choose_macro_step(system);
 }
 
@@ -21,7 +21,7 @@ double Multirate::choose_macro_step(const System& system) const {
   double free_time = std::numeric_limits<double>::infinity();
   // Linear pairs: the gap closes at most at the relative speed (uniform gravity cancels).
   for (const auto& term : system.pair_terms()) {
-    if (term->cohesive()) continue;
+    if (term->bonding()) continue;
     const double cd = term->contact_distance();
     for_each_listed_pair(*term->pair_list(), p.position.data(), system.images(), [&](const ListedPair& pair) {
       const double closing = norm(p.velocity[pair.i] - p.velocity[pair.j]);
@@ -60,7 +60,7 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   }
   system.set_time(t_end);
   system.finish_drift(rebuild_due);
-  system.compute_forces(System::Forces::without_cohesive);
+  system.compute_forces(ForceGroup::slow);
   ++stats_.macro_steps;
   ++stats_.force_evaluations;
   stats_.particle_steps += system.stepped_particle_count();

@@ -45,13 +45,11 @@ class System {
   // rebuild the neighbour lists and recompute the forces. Bond states are kept as they are.
   void set_particle_state(const std::vector<Vec3>& positions, const std::vector<Vec3>& velocities, double time_s);
 
-  // Which force terms an evaluation includes: all of them, or all but the cohesive (JKR)
-  // pair terms, for integrators that integrate those themselves (multirate sub-stepping).
-  enum class Forces { all, without_cohesive };
-
-  // Recompute forces at the current state and time. With Forces::all the cohesive terms
-  // detect bond transitions at this time and record them.
-  void compute_forces(Forces which = Forces::all);
+  // Recompute forces (and torques) at the current state and time: of all force terms, or of
+  // the slow group only (ForceGroup::slow: all but the normal force of the bonding laws, for
+  // integrators that sub-step that fast group themselves; docs/architecture.md). With
+  // ForceGroup::all the bonding terms detect bond transitions at this time and record them.
+  void compute_forces(ForceGroup group = ForceGroup::all);
 
   // The two halves of a velocity-Verlet step, over all particles:
   //   kick:        v += h (F/m + g)
@@ -89,15 +87,18 @@ class System {
   // Particles the next kick or drift advances: all, or the active ones.
   std::size_t stepped_particle_count() const { return restricted_ ? active_.size() : particles_.size(); }
 
-  // The cohesive pair terms (JKR), for integrators that sub-step them.
-  std::vector<PairTerm<HertzJkr>*> cohesive_terms() const;
+  // The fast group: the pair terms whose normal law bonds (JKR), for integrators that
+  // sub-step their normal force.
+  std::vector<BondingPairTerm*> fast_group() const;
+  // Whether the particles rotate (some law has a tangential or rolling part).
+  bool rotates() const { return particles_.rotates(); }
   // Whether the last compute_forces() saw any linear contact (pair or wall) with overlap > 0.
   bool linear_contacts_active() const { return linear_contacts_active_; }
 
   // Bond network of the cohesive particles; nullptr when the scene has no cohesion.
   graph::BondNetwork* bonds() { return bonds_.get(); }
   const graph::BondNetwork* bonds() const { return bonds_.get(); }
-  const BottomWall* bottom_wall() const { return bottom_wall_ ? &*bottom_wall_ : nullptr; }
+  const BottomWall* bottom_wall() const { return bottom_wall_.get(); }
   const TopWall* top_wall() const { return top_wall_ ? &*top_wall_ : nullptr; }
 
   const std::vector<std::unique_ptr<PairTermBase>>& pair_terms() const { return pair_terms_; }
@@ -159,8 +160,8 @@ class System {
   std::unique_ptr<graph::BondNetwork> bonds_;
   std::vector<PairList> pair_lists_;  // one per pair class
   std::vector<std::unique_ptr<PairTermBase>> pair_terms_;  // pair_terms_[c] acts on pair_lists_[c]
-  std::vector<double> class_overlap_limit_m_;
-  std::optional<BottomWall> bottom_wall_;
+  std::vector<double> class_contact_distance_m_;  // nominal, per pair class
+  std::unique_ptr<BottomWall> bottom_wall_;
   std::optional<TopWall> top_wall_;
   NeighborSearch neighbors_;
   std::vector<std::uint32_t> cohesive_particles_;

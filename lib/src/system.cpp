@@ -11,6 +11,7 @@
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/contact/pair_models.hpp"
+#include "dem/forces/contact_terms.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/periodic_box.hpp"
 #include "dem/scene/scene_loader.hpp"
@@ -33,6 +34,15 @@ System::System(const Scene& scene) : scene_(scene) {
   particles_.force.assign(n, Vec3{});
   particles_.inverse_mass.resize(n);
   particles_.radius.resize(n);
+  // A material is uniform when every particle of it has the material's diameter: its pairs
+  // then use the laws at the nominal sizes, computed once (docs/architecture.md).
+  std::vector<bool> uniform_material(m, true);
+  const bool rotation = scene_needs_rotation(scene);
+  if (rotation) {
+    particles_.angular_velocity.resize(n);
+    particles_.torque.assign(n, Vec3{});
+    particles_.inverse_moment_of_inertia.resize(n);
+  }
   for (std::size_t i = 0; i < n; ++i) {
     const ParticleSpec& p = scene.particles[i];
     const Material& mat = scene.materials[p.material];
@@ -41,7 +51,15 @@ System::System(const Scene& scene) : scene_(scene) {
     particles_.position[i] = p.position_m;
     particles_.velocity[i] = p.velocity_m_per_s;
     particles_.inverse_mass[i] = inverse_mass(scene, p);
-    particles_.radius[i] = mat.radius_m();
+    const double diameter = particle_diameter(scene, p);
+    particles_.radius[i] = 0.5 * diameter;
+    if (diameter != mat.diameter_m) uniform_material[p.material] = false;
+    if (rotation) {
+      particles_.angular_velocity[i] = p.angular_velocity_rad_per_s;
+      // Solid sphere: I = (2/5) m R^2.
+      const double radius = particles_.radius[i];
+      particles_.inverse_moment_of_inertia[i] = particles_.inverse_mass[i] / (0.4 * radius * radius);
+    }
     ++count_of_material[p.material];
     if (mat.cohesive && scene.jkr) cohesive_particles_.push_back(static_cast<std::uint32_t>(i));
   }
@@ -86,6 +104,36 @@ System::System(const Scene& scene) : scene_(scene) {
   shortest_contact_time_s_ = std::numeric_limits<double>::infinity();
   stability_limit_s_ = std::numeric_limits<double>::infinity();
   double jkr_contact_time = std::numeric_limits<double>::infinity();
+  // Per material: the largest and smallest particle diameters and the smallest mass.
+  // (A uniform material's are its own, bit for bit: the paper's step is t_c/50 of its mass.)
+  std::vector<double> largest_diameter(m, 0.0), smallest_diameter(m, INFINITY), smallest_mass(m, INFINITY);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t a = particles_.material[i];
+    const double diameter = 2.0 * particles_.radius[i];
+    largest_diameter[a] = std::max(largest_diameter[a], diameter);
+    smallest_diameter[a] = std::min(smallest_diameter[a], diameter);
+    smallest_mass[a] = std::min(smallest_mass[a], scene.materials[a].mass_kg(diameter));
+  }
+  for (std::size_t a = 0; a < m; ++a)
+    if (uniform_material[a]) smallest_mass[a] = scene.materials[a].mass_kg();
+  auto largest_contact_distance = [&](std::size_t a, std::size_t b) {
+    return uniform_material[a] && uniform_material[b] ? scene.materials[a].radius_m() + scene.materials[b].radius_m()
+                                                      : 0.5 * (largest_diameter[a] + largest_diameter[b]);
+  };
+  auto smallest_radius_of = [&](std::size_t a, std::size_t b) {
+    return reduced(0.5 * smallest_diameter[a], 0.5 * smallest_diameter[b]);
+  };
+  // A Hertz contact's time scale at the reference speed (it depends on the speed), and its
+  // stability bound 2 sqrt(m*/k) at the stiffness of the peak overlap at that speed.
+  auto note_hertz_contact = [&](const Hertz& law, double reduced_mass) {
+    const HertzParams& hp = law.params();
+    shortest_contact_time_s_ = std::min(shortest_contact_time_s_, law.contact_time(reference_speed));
+    const double peak_overlap = std::pow(15.0 * reduced_mass * reference_speed * reference_speed /
+                                             (16.0 * hp.effective_modulus_pa * std::sqrt(hp.effective_radius_m)),
+                                         0.4);
+    const double peak_stiffness = 2.0 * hp.effective_modulus_pa * std::sqrt(hp.effective_radius_m * peak_overlap);
+    stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(reduced_mass / peak_stiffness));
+  };
   for (std::size_t a = 0; a < m; ++a) {
     for (std::size_t b = a; b < m; ++b) {
       const bool can_meet = a == b ? count_of_material[a] >= 2 : count_of_material[a] >= 1 && count_of_material[b] >= 1;
@@ -95,13 +143,17 @@ System::System(const Scene& scene) : scene_(scene) {
       const int c = static_cast<int>(pair_terms_.size());
       config.class_of_materials[a * m + b] = c;
       config.class_of_materials[b * m + a] = c;
-      const std::string name = ma.name + "-" + mb.name;
       const double contact_distance = ma.radius_m() + mb.radius_m();
+      const bool uniform = uniform_material[a] && uniform_material[b];
+      // The smallest particles of the two materials bound the contact times from below.
+      const double smallest_reduced_mass = reduced(smallest_mass[a], smallest_mass[b]);
       const PairModel model = pair_model(scene, static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b));
+      pair_terms_.push_back(
+          make_pair_term(scene, static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), uniform, bonds_.get()));
       if (model.jkr) {
         HertzJkr law(*model.jkr);
         // Bonded pairs interact down to the rupture overlap; the list must hold them.
-        config.class_range_m.push_back(contact_distance - law.rupture_overlap() + law.touch_tolerance());
+        config.class_range_m.push_back(largest_contact_distance(a, b) - law.rupture_overlap() + law.touch_tolerance());
         if (scene.skin_m < 10.0 * std::abs(law.rupture_overlap())) {
           // The rupture overlap comes from the pair's materials: blame an override of those.
           std::vector<std::string> others;
@@ -113,17 +165,18 @@ System::System(const Scene& scene) : scene_(scene) {
         // Its time scale at the reference speed enters the default step only for scenes
         // without linear contacts (the JKR pairs' own stiffness is far below k_n).
         jkr_contact_time = std::min(jkr_contact_time, law.contact_time(reference_speed));
-        pair_terms_.push_back(std::make_unique<PairTerm<HertzJkr>>("hertz_jkr " + name, law, bonds_.get()));
+      } else if (model.hertz) {
+        config.class_range_m.push_back(largest_contact_distance(a, b));
+        const Hertz law = Hertz(*model.hertz).rescaled({contact_distance, smallest_radius_of(a, b), smallest_reduced_mass});
+        note_hertz_contact(law, smallest_reduced_mass);
       } else {
-        const LinearSpringDashpotParams& p = *model.linear;
-        config.class_range_m.push_back(contact_distance);
-        pair_terms_.push_back(
-            std::make_unique<PairTerm<LinearSpringDashpot>>("linear_spring_dashpot " + name, LinearSpringDashpot(p)));
-        shortest_contact_time_s_ = std::min(
-            shortest_contact_time_s_, linear_contact_time(p.stiffness_n_per_m, p.damping_kg_per_s, model.reduced_mass_kg));
-        stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(model.reduced_mass_kg / p.stiffness_n_per_m));
+        const LinearSpringDashpot law = LinearSpringDashpot(*model.linear).rescaled(
+            {contact_distance, model.scales.effective_radius_m, smallest_reduced_mass});
+        config.class_range_m.push_back(largest_contact_distance(a, b));
+        shortest_contact_time_s_ = std::min(shortest_contact_time_s_, law.contact_time(smallest_reduced_mass));
+        stability_limit_s_ = std::min(stability_limit_s_, law.stability_limit(smallest_reduced_mass));
       }
-      class_overlap_limit_m_.push_back(kOverlapLimitFraction * contact_distance);
+      class_contact_distance_m_.push_back(contact_distance);
     }
   }
   pair_lists_.resize(pair_terms_.size());
@@ -134,14 +187,19 @@ System::System(const Scene& scene) : scene_(scene) {
       motion = {scene.vibration->offset_m, scene.vibration->amplitude_m, scene.vibration->frequency_hz,
                 scene.vibration->phase_rad};
     }
-    const LinearSpringDashpot wall_law = *bottom_wall_law(scene);
-    const double k_wall = wall_law.params().stiffness_n_per_m;
-    bottom_wall_.emplace(motion, wall_law);
+    bottom_wall_ = make_bottom_wall(scene, motion, count_of_material, uniform_material, n);
     for (std::size_t a = 0; a < m; ++a) {
       if (count_of_material[a] == 0) continue;
-      const double mass = scene.materials[a].mass_kg();
-      shortest_contact_time_s_ = std::min(shortest_contact_time_s_, linear_contact_time(k_wall, 0.0, mass));
-      stability_limit_s_ = std::min(stability_limit_s_, 2.0 * std::sqrt(mass / k_wall));
+      const PairModel model = wall_model(scene, static_cast<std::uint32_t>(a));
+      const double mass = smallest_mass[a];
+      if (model.hertz) {
+        note_hertz_contact(Hertz(*model.hertz).rescaled({0.5 * smallest_diameter[a], 0.5 * smallest_diameter[a], mass}),
+                           mass);
+      } else {
+        const LinearSpringDashpot law = LinearSpringDashpot(*model.linear).rescaled({0.0, 0.0, mass});
+        shortest_contact_time_s_ = std::min(shortest_contact_time_s_, law.contact_time(mass));
+        stability_limit_s_ = std::min(stability_limit_s_, law.stability_limit(mass));
+      }
     }
   }
   if (scene.top_wall) top_wall_.emplace(scene.top_wall->z_m);
@@ -152,7 +210,7 @@ System::System(const Scene& scene) : scene_(scene) {
   if (!std::isfinite(stability_limit_s_)) stability_limit_s_ = 2.0 / std::numbers::pi * shortest_contact_time_s_;
 
   if (config.class_range_m.empty()) {  // a single particle, or nothing that interacts
-    config.class_range_m.push_back(2.0 * scene.materials.front().radius_m());
+    config.class_range_m.push_back(2.0 * particles_.radius.front());
   }
   try {
     neighbors_ = NeighborSearch(std::move(config));
@@ -188,15 +246,10 @@ void System::record_initial_bonds(const Scene& scene) {
     const Vec3 r = minimum_image(particles_.position[i] - particles_.position[j], scene.x_length_m, scene.y_length_m);
     const double distance = norm(r);
     const Vec3 normal = r * (1.0 / distance);
-    graph::BondEvent e;
-    e.time_s = 0.0;
-    e.i = particles_.id[i];
-    e.j = particles_.id[j];
-    e.kind = graph::BondEventKind::formed;
-    e.overlap_m = particles_.radius[i] + particles_.radius[j] - distance;
-    e.normal_velocity_m_per_s = dot(particles_.velocity[i] - particles_.velocity[j], normal);
-    bonds_->record(e);
-    bonds_->note_overlap(e.i, e.j, max_overlap ? *max_overlap : std::max(e.overlap_m, 0.0));
+    const double overlap = particles_.radius[i] + particles_.radius[j] - distance;
+    bonds_->record_transition(0.0, particles_.id[i], particles_.id[j], graph::BondEventKind::formed, overlap,
+                              dot(particles_.velocity[i] - particles_.velocity[j], normal));
+    bonds_->note_overlap(particles_.id[i], particles_.id[j], max_overlap ? *max_overlap : std::max(overlap, 0.0));
   };
   for (const Scene::InitialBond& b : scene.initial_bonds) form(index_of[b.i], index_of[b.j], b.max_overlap_m);
   if (scene.bonds_carried_over) return;
@@ -207,7 +260,10 @@ void System::record_initial_bonds(const Scene& scene) {
       if (particles_.id[i] > particles_.id[j]) std::swap(i, j);
       const PairModel model = pair_model(scene, particles_.material[i], particles_.material[j]);
       if (!model.jkr) continue;
-      const HertzJkr law(*model.jkr);
+      HertzJkr law(*model.jkr);
+      if (particles_.radius[i] + particles_.radius[j] != model.scales.contact_distance_m)  // polydisperse
+        law = law.rescaled(pair_scales(particles_.radius[i], particles_.radius[j], 1.0 / particles_.inverse_mass[i],
+                                       1.0 / particles_.inverse_mass[j]));
       const Vec3 r = minimum_image(particles_.position[i] - particles_.position[j], scene.x_length_m, scene.y_length_m);
       const double overlap = particles_.radius[i] + particles_.radius[j] - norm(r);
       if (overlap > law.rupture_overlap() && !bonds_->bonded(particles_.id[i], particles_.id[j])) form(i, j, std::nullopt);
@@ -224,6 +280,8 @@ double System::mechanical_energy() const {
     if (particles_.inverse_mass[i] == 0.0) continue;  // prescribed: no finite energy
     const double m = 1.0 / particles_.inverse_mass[i];
     energy += 0.5 * m * norm_squared(particles_.velocity[i]) + m * g * particles_.position[i].z;
+    if (particles_.rotates())
+      energy += 0.5 * norm_squared(particles_.angular_velocity[i]) / particles_.inverse_moment_of_inertia[i];
   }
   for (const auto& term : pair_terms_) energy += term->potential_energy(particles_, neighbors_.images());
   if (bottom_wall_) energy += bottom_wall_->potential_energy(particles_, time_s_);
@@ -257,6 +315,7 @@ void System::rebuild_neighbors() {
       }
     }
   }
+  for (const auto& term : pair_terms_) term->stash_history(particles_);
   neighbors_.build(particles_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
@@ -274,24 +333,29 @@ void System::set_particle_state(const std::vector<Vec3>& positions, const std::v
   compute_forces();
 }
 
-void System::compute_forces(Forces which) {
+void System::compute_forces(ForceGroup group) {
   if (!forces_cleared_) {
     if (restricted_)
       for (const std::uint32_t i : active_) particles_.force[i] = Vec3{};
     else
       std::fill(particles_.force.begin(), particles_.force.end(), Vec3{});
   }
+  if (particles_.rotates()) {  // the torques are cleared here, not in kick_drift
+    if (restricted_)
+      for (const std::uint32_t i : active_) particles_.torque[i] = Vec3{};
+    else
+      std::fill(particles_.torque.begin(), particles_.torque.end(), Vec3{});
+  }
   forces_cleared_ = false;
   bool linear_contact = false;
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
     PairTermBase& term = *pair_terms_[c];
-    if (which == Forces::without_cohesive && term.cohesive()) continue;
+    if (group == ForceGroup::slow && !term.has_slow_part()) continue;
     OverlapWatch watch;
-    watch.limit_m = class_overlap_limit_m_[c];
-    term.accumulate(particles_, neighbors_.images(), time_s_, watch);
-    if (watch.worst_overlap_m > watch.limit_m)
-      report_overlap(watch.i, watch.j, watch.worst_overlap_m, watch.limit_m / kOverlapLimitFraction);
-    if (!term.cohesive() && watch.worst_overlap_m > 0.0) linear_contact = true;
+    term.accumulate(particles_, neighbors_.images(), time_s_, watch, group);
+    if (watch.worst_fraction > kOverlapLimitFraction)
+      report_overlap(watch.i, watch.j, watch.worst_overlap_m, watch.contact_distance_m);
+    if (!term.bonding() && watch.worst_overlap_m > 0.0) linear_contact = true;
   }
   if (bottom_wall_) {
     bottom_wall_->accumulate(particles_, time_s_);
@@ -304,7 +368,7 @@ void System::compute_forces(Forces which) {
                                        time_s_),
                            time_s_);
     }
-    if (bottom_wall_->worst_overlap() > 0.0) linear_contact = true;
+    if (bottom_wall_->worst_overlap() > 0.0) linear_contact = true;  // the wall's law has no bond
     // Trapezoid rule over the evaluation times (an evaluation at the same time replaces).
     const double power = bottom_wall_->power();
     if (time_s_ > wall_power_time_s_) wall_work_j_ += 0.5 * (wall_power_w_ + power) * (time_s_ - wall_power_time_s_);
@@ -370,8 +434,21 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
   return non_finite || worst > limit_squared;
 }
 
+// w += h M / I (spheres: no orientation is needed, and no gyroscopic term).
+template <class Range>
+void kick_rotation(ParticleArrays& p, const Range& range, double h) {
+  Vec3* w = p.angular_velocity.data();
+  const Vec3* torque = p.torque.data();
+  const double* inv_i = p.inverse_moment_of_inertia.data();
+  for (std::size_t k = 0; k < range.size(); ++k) {
+    const std::size_t i = range[k];
+    w[i] += torque[i] * (inv_i[i] * h);
+  }
+}
+
 template <class Range>
 void kick_range(ParticleArrays& p, const Range& range, double h, const std::optional<Vec3>& gravity) {
+  if (p.rotates()) kick_rotation(p, range, h);
   if (gravity)
     kick_particles<true>(p, range, h, *gravity);
   else
@@ -381,6 +458,7 @@ void kick_range(ParticleArrays& p, const Range& range, double h, const std::opti
 template <class Range>
 bool kick_drift_range(ParticleArrays& p, const Range& range, double h_kick, double h_drift,
                       const std::optional<Vec3>& gravity, const Vec3* reference, double limit) {
+  if (p.rotates()) kick_rotation(p, range, h_kick);
   return gravity ? kick_drift_particles<true>(p, range, h_kick, h_drift, *gravity, reference, limit)
                  : kick_drift_particles<false>(p, range, h_kick, h_drift, {}, reference, limit);
 }
@@ -422,7 +500,8 @@ void System::restrict_to(const std::vector<std::uint32_t>& active) {
   for (const std::uint32_t i : active_) is_active[i] = 1;
   restricted_lists_.resize(pair_lists_.size());
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) {
-    if (pair_terms_[c]->cohesive()) continue;  // tiny, and its pair states follow the full list
+    if (pair_terms_[c]->bonding()) continue;  // tiny, and its pair states follow the full list
+    pair_terms_[c]->stash_history(particles_);
     PairList& kept = restricted_lists_[c];
     kept.clear();
     for_each_listed_pair(pair_lists_[c], particles_.position.data(), neighbors_.images(), [&](const ListedPair& p) {
@@ -444,7 +523,10 @@ void System::unrestrict() {
     rebuild_neighbors();
   } else {
     for (std::size_t c = 0; c < pair_terms_.size(); ++c)
-      if (!pair_terms_[c]->cohesive()) pair_terms_[c]->attach(pair_lists_[c], particles_);
+      if (!pair_terms_[c]->bonding()) {
+        pair_terms_[c]->stash_history(particles_);
+        pair_terms_[c]->attach(pair_lists_[c], particles_);
+      }
     if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
     if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
   }
@@ -468,6 +550,13 @@ void System::save_state(StateRecord& r) const {
   r.set("linear_contacts_active", std::uint64_t{linear_contacts_active_});
   r.set("force_evaluations", force_evaluations_);
   r.set("neighbor_builds", neighbors_.build_count());
+  if (particles_.rotates()) {
+    r.set("angular_velocity", particles_.angular_velocity, "rad/s", "particle angular velocities, engine order");
+    r.set("torque", particles_.torque, "N m", "contact and wall torques of the last evaluation, engine order");
+    for (std::size_t c = 0; c < pair_terms_.size(); ++c)
+      pair_terms_[c]->save_history(r, fmt::format("contact_history_{}", c), particles_);
+    if (bottom_wall_) bottom_wall_->save_history(r, "wall_contact_history", particles_);
+  }
   if (bonds_) {
     const auto bonds = bonds_->current_bonds();
     std::vector<std::uint32_t> i(bonds.size()), j(bonds.size());
@@ -535,6 +624,11 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   rebuild_pending_ = false;
   active_.clear();
   particles_.position = reference;
+  if (particles_.rotates()) {
+    for (std::size_t c = 0; c < pair_terms_.size(); ++c)
+      pair_terms_[c]->load_history(r, fmt::format("contact_history_{}", c));
+    if (bottom_wall_) bottom_wall_->load_history(r, "wall_contact_history");
+  }
   neighbors_.build(particles_, pair_lists_);
   if (neighbors_.reference_positions() != reference) fail("reference positions outside the box");
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
@@ -545,6 +639,15 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   particles_.position = position;
   particles_.velocity = velocity;
   particles_.force = force;
+  if (particles_.rotates()) {
+    const auto& w = r.get<std::vector<Vec3>>("angular_velocity");
+    const auto& torque = r.get<std::vector<Vec3>>("torque");
+    if (w.size() != n || torque.size() != n) fail("angular velocities or torques of another particle count");
+    particles_.angular_velocity = w;
+    particles_.torque = torque;
+  } else if (r.has("angular_velocity")) {
+    fail("rotation state, but the scene's laws do not rotate the particles");
+  }
   time_s_ = r.real("time");
   wall_work_j_ = r.real("wall_work");
   wall_power_w_ = r.real("wall_power");
@@ -555,10 +658,10 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   forces_cleared_ = false;
 }
 
-std::vector<PairTerm<HertzJkr>*> System::cohesive_terms() const {
-  std::vector<PairTerm<HertzJkr>*> terms;
+std::vector<BondingPairTerm*> System::fast_group() const {
+  std::vector<BondingPairTerm*> terms;
   for (const auto& term : pair_terms_)
-    if (term->cohesive()) terms.push_back(static_cast<PairTerm<HertzJkr>*>(term.get()));
+    if (term->bonding()) terms.push_back(static_cast<BondingPairTerm*>(term.get()));
   return terms;
 }
 

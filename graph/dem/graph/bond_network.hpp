@@ -45,6 +45,18 @@ class BondNetwork {
   // only for a bonded one; i != j. The event is stored with i < j (swapped if needed). A new
   // bond starts with max_overlap_m = max(0, overlap_m). If a precondition fails nothing changes.
   void record(const BondEvent& event);
+  // The one place a bond transition found by a law or an integrator becomes an event.
+  void record_transition(double time_s, ParticleId i, ParticleId j, BondEventKind kind, double overlap_m,
+                         double normal_velocity_m_per_s) {
+    BondEvent e;
+    e.time_s = time_s;
+    e.i = i;
+    e.j = j;
+    e.kind = kind;
+    e.overlap_m = overlap_m;
+    e.normal_velocity_m_per_s = normal_velocity_m_per_s;
+    record(e);
+  }
   // max_overlap_m = max(max_overlap_m, overlap_m); throws std::logic_error if not bonded.
   void note_overlap(ParticleId i, ParticleId j, double overlap_m);
 

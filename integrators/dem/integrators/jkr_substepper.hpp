@@ -59,7 +59,8 @@ class JkrSubstepper {
 
  private:
   struct ActivePair {
-    PairTerm<HertzJkr>* term;
+    BondingPairTerm* term;
+    HertzJkr law;          // the pair's own normal law
     std::uint32_t k;       // index into the term's list and states
     std::uint32_t slot_i;  // indices into the slot arrays
     std::uint32_t slot_j;

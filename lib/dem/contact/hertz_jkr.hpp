@@ -30,7 +30,10 @@
 #include <limits>
 #include <numbers>
 
-#include "dem/contact/pair_state.hpp"
+#include <string_view>
+
+#include "dem/contact/contact_force.hpp"
+#include "dem/contact/contact_geometry.hpp"
 
 namespace dem {
 
@@ -59,11 +62,13 @@ inline double mixed_modulus(double e1_pa, double nu1, double e2_pa, double nu2) 
 
 class HertzJkr {
  public:
-  struct PairState {
+  static constexpr std::string_view kName = "hertz_jkr";
+  struct History {
     bool bonded = false;
     double max_overlap_m = 0.0;  // largest overlap since the bond formed (loading history)
   };
-  static constexpr bool emits_bond_events = true;
+  using PairState = History;
+  static constexpr bool kBonding = true;
 
   // Dimensionless contact radii alpha = a / a_s at the characteristic points.
   static double alpha_at_touch() { return std::cbrt(4.0); }             // alpha^(3/2) = 2
@@ -90,6 +95,14 @@ class HertzJkr {
                       std::sqrt(2.0 * p.effective_modulus_pa * p.reduced_mass_kg);
   }
 
+  // The same law for a pair of other sizes (R*, m* and the contact distance from the radii).
+  HertzJkr rescaled(const PairScales& s) const {
+    HertzJkrParams p = params_;
+    p.contact_distance_m = s.contact_distance_m;
+    p.effective_radius_m = s.effective_radius_m;
+    p.reduced_mass_kg = s.effective_mass_kg;
+    return HertzJkr(p);
+  }
   const HertzJkrParams& params() const { return params_; }
   double contact_distance() const { return params_.contact_distance_m; }
 
@@ -157,35 +170,51 @@ class HertzJkr {
   // Elastic energy of a bonded pair, measured from the touch state (delta = 0):
   // U(delta) = integral from 0 to delta of F. It is W (> 0) at the rupture overlap and that W
   // is lost when the bond breaks: the JKR hysteresis. An unbonded pair stores nothing.
-  double potential_energy(double overlap_m, const PairState& state) const {
+  double potential_energy(double overlap_m, const History& state) const {
     return state.bonded ? elastic_work(0.0, overlap_m) : 0.0;
   }
 
   // Pairs closer than this are evaluated; a bonded pair is evaluated at any distance so
   // that its rupture is seen.
-  double reach_squared(const PairState& state) const {
+  double reach_squared(const History& state) const {
     return state.bonded ? std::numeric_limits<double>::infinity() : touch_reach_squared_;
   }
 
   // One pair: updates the bond state (touch forms, rupture breaks) and returns the force.
-  PairForce evaluate(PairState& state, double overlap_m, double normal_velocity_m_per_s) const {
+  NormalForce evaluate(History& state, double overlap_m, double normal_velocity_m_per_s) const {
     BondTransition transition = BondTransition::none;
     if (!state.bonded) {
-      if (!touches(overlap_m)) return {0.0, BondTransition::none};
+      if (!touches(overlap_m)) return {0.0, BondTransition::none, 0.0, false};
       state.bonded = true;
       transition = BondTransition::formed;
     } else if (overlap_m < rupture_overlap_m_) {
       state.bonded = false;
-      return {0.0, BondTransition::ruptured};
+      return {0.0, BondTransition::ruptured, 0.0, false};
     }
-    return {bonded_force(overlap_m, normal_velocity_m_per_s), transition};
+    NormalForce f = bonded(overlap_m, normal_velocity_m_per_s);
+    f.transition = transition;
+    return f;
   }
+  // The force of the bond as it stands, without changing its state (a pair that is not
+  // bonded exerts nothing): the slow group's view of a pair the sub-stepper integrates.
+  NormalForce current(const History& state, double overlap_m, double normal_velocity_m_per_s) const {
+    if (!state.bonded) return {0.0, BondTransition::none, 0.0, false};
+    return bonded(overlap_m, normal_velocity_m_per_s);
+  }
+  bool in_contact(const History& state, double) const { return state.bonded; }
 
   // The force of a bonded pair (elastic plus damping), without touching any state: for
   // integrators that locate the bond events themselves.
   double bonded_force(double overlap_m, double normal_velocity_m_per_s) const {
     const double a = contact_radius(overlap_m);
     return elastic_force_at_radius(a) - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s;
+  }
+  // Bonded: the force and, for friction, |F_elastic + 2 F_c| (LAMMPS pair granular's JKR load).
+  NormalForce bonded(double overlap_m, double normal_velocity_m_per_s) const {
+    const double a = contact_radius(overlap_m);
+    const double elastic = elastic_force_at_radius(a);
+    return {elastic - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s, BondTransition::none,
+            std::abs(elastic + 2.0 * pull_off_force()), true};
   }
   // Would an unbonded pair at this overlap form a bond (touch)?
   bool touches(double overlap_m) const { return overlap_m >= -touch_tolerance_m_; }

@@ -15,7 +15,10 @@
 #include <cmath>
 #include <numbers>
 
-#include "dem/contact/pair_state.hpp"
+#include <string_view>
+
+#include "dem/contact/contact_force.hpp"
+#include "dem/contact/contact_geometry.hpp"
 
 namespace dem {
 
@@ -23,6 +26,7 @@ struct LinearSpringDashpotParams {
   double stiffness_n_per_m = 0.0;
   double damping_kg_per_s = 0.0;
   double contact_distance_m = 0.0;  // R_i + R_j (pairs) or R_i (wall)
+  double restitution = 1.0;         // the e gamma_n was set for (rescaled() recomputes gamma_n for another m*)
 };
 
 // gamma_n that gives restitution e for a pair of reduced mass m* (e = 1 gives 0).
@@ -43,11 +47,30 @@ inline double linear_contact_time(double stiffness_n_per_m, double damping_kg_pe
 
 class LinearSpringDashpot {
  public:
-  using PairState = NoPairState;
-  static constexpr bool emits_bond_events = false;
+  static constexpr std::string_view kName = "linear_spring_dashpot";
+  using History = NoHistory;
+  using PairState = History;
+  static constexpr bool kBonding = false;
 
   explicit LinearSpringDashpot(const LinearSpringDashpotParams& p)
       : params_(p), reach_squared_(p.contact_distance_m * p.contact_distance_m) {}
+
+  // The same law for a pair of other sizes: contact distance from the radii, gamma_n from m*
+  // for the same restitution.
+  LinearSpringDashpot rescaled(const PairScales& s) const {
+    LinearSpringDashpotParams p = params_;
+    p.contact_distance_m = s.contact_distance_m;
+    p.damping_kg_per_s = linear_damping_for_restitution(p.restitution, s.effective_mass_kg, p.stiffness_n_per_m);
+    return LinearSpringDashpot(p);
+  }
+  // Duration of one contact of reduced mass m* (for the default step).
+  double contact_time(double reduced_mass_kg) const {
+    return linear_contact_time(params_.stiffness_n_per_m, params_.damping_kg_per_s, reduced_mass_kg);
+  }
+  // The velocity-Verlet stability bound 2/omega_0 at reduced mass m*.
+  double stability_limit(double reduced_mass_kg) const {
+    return 2.0 * std::sqrt(reduced_mass_kg / params_.stiffness_n_per_m);
+  }
 
   const LinearSpringDashpotParams& params() const { return params_; }
   double contact_distance() const { return params_.contact_distance_m; }
@@ -57,11 +80,14 @@ class LinearSpringDashpot {
   double normal_force(double overlap_m, double normal_velocity_m_per_s) const {
     return params_.stiffness_n_per_m * overlap_m - params_.damping_kg_per_s * normal_velocity_m_per_s;
   }
-  PairForce evaluate(PairState&, double overlap_m, double normal_velocity_m_per_s) const {
-    return {normal_force(overlap_m, normal_velocity_m_per_s), BondTransition::none};
+  // A pair within reach is in contact (delta > 0).
+  NormalForce evaluate(History&, double overlap_m, double normal_velocity_m_per_s) const {
+    const double f = normal_force(overlap_m, normal_velocity_m_per_s);
+    return {f, BondTransition::none, std::abs(f), true};
   }
+  bool in_contact(const History&, double overlap_m) const { return overlap_m > 0.0; }
   // Elastic energy stored at a given overlap (for energy bookkeeping).
-  double potential_energy(double overlap_m, const PairState& = {}) const {
+  double potential_energy(double overlap_m, const History& = {}) const {
     return overlap_m > 0.0 ? 0.5 * params_.stiffness_n_per_m * overlap_m * overlap_m : 0.0;
   }
 

@@ -1,13 +1,18 @@
 #pragma once
-// Walls: the smooth bottom wall, moved sinusoidally, and the reflective top wall.
+// Walls: the bottom wall, moved sinusoidally, with a contact law, and the reflective top wall.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
 #include <vector>
 
-#include "dem/contact/linear_spring_dashpot.hpp"
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+
+#include "dem/contact/contact_law.hpp"
 #include "dem/particles.hpp"
+#include "dem/state_record.hpp"
 
 namespace dem {
 
@@ -40,17 +45,19 @@ struct SinusoidalMotion {
   }
 };
 
-// A smooth plane below the particles. Contact: the linear spring on the overlap
-// R - (z - z_w), with the dashpot acting on v_z - v_w (none for the elastic wall: the
-// paper's wall is perfectly elastic). Only particles that can reach the wall before the
-// next neighbour rebuild are checked.
+// A plane below the particles, moving along z. Contact: a composed contact law
+// (dem/contact/contact_law.hpp) on the overlap R - (z - z_w), with the normal n = +z, the
+// relative velocity v - v_w e_z and the wall's side of the contact at rest in rotation
+// (R* = R, m* = m). The paper's wall is a smooth, perfectly elastic linear spring. Only
+// particles that can reach the wall before the next neighbour rebuild are checked.
 class BottomWall {
  public:
-  // The law's contact distance is unused: the wall's contact distance is each particle's radius.
-  BottomWall(SinusoidalMotion motion, LinearSpringDashpot law) : motion_(motion), law_(law) {}
+  explicit BottomWall(SinusoidalMotion motion) : motion_(motion) {}
+  virtual ~BottomWall() = default;
 
   const SinusoidalMotion& motion() const { return motion_; }
-  const LinearSpringDashpot& law() const { return law_; }
+  virtual std::string law_name() const = 0;
+  virtual bool needs_rotation() const = 0;
 
   // Particles whose surface is within `skin` of the wall's highest position (of all, or of
   // the listed ones).
@@ -67,26 +74,9 @@ class BottomWall {
     }
   }
 
-  // Adds the wall forces at time t; remembers the largest overlap (numerical-trouble check).
-  void accumulate(ParticleArrays& particles, double time_s) {
-    const double z_wall = motion_.position(time_s);
-    const double v_wall = motion_.velocity(time_s);
-    worst_overlap_m_ = 0.0;
-    double total = 0.0;
-    for (const std::uint32_t i : candidates_) {
-      const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
-      if (overlap <= 0.0) continue;
-      const double normal_velocity = particles.velocity[i].z - v_wall;  // > 0 separating
-      const double f = law_.normal_force(overlap, normal_velocity);
-      particles.force[i].z += f;
-      total += f;
-      if (overlap > worst_overlap_m_) {
-        worst_overlap_m_ = overlap;
-        worst_particle_ = i;
-      }
-    }
-    power_w_ = total * v_wall;
-  }
+  // Adds the wall forces (and torques) at time t; remembers the largest overlap
+  // (numerical-trouble check) and the power delivered.
+  virtual void accumulate(ParticleArrays& particles, double time_s) = 0;
   // Power the wall delivered to the particles at the last accumulate (W).
   double power() const { return power_w_; }
 
@@ -96,26 +86,164 @@ class BottomWall {
     for (const std::uint32_t i : candidates_) n += particles.radius[i] - (particles.position[i].z - z_wall) > 0.0;
     return n;
   }
-  double potential_energy(const ParticleArrays& particles, double time_s) const {
-    const double z_wall = motion_.position(time_s);
-    double e = 0.0;
-    for (const std::uint32_t i : candidates_) {
-      const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
-      e += law_.potential_energy(overlap);
-    }
-    return e;
-  }
+  virtual double potential_energy(const ParticleArrays& particles, double time_s) const = 0;
   double worst_overlap() const { return worst_overlap_m_; }
   std::uint32_t worst_particle() const { return worst_particle_; }
   std::size_t candidate_count() const { return candidates_.size(); }
+  // Checkpoints: the contacts' tangential and rolling histories (entries `prefix`_*).
+  virtual void save_history(StateRecord& record, const std::string& prefix, const ParticleArrays& particles) const = 0;
+  virtual void load_history(const StateRecord& record, const std::string& prefix) = 0;
 
- private:
+ protected:
   SinusoidalMotion motion_;
-  LinearSpringDashpot law_;
   std::vector<std::uint32_t> candidates_;
   double worst_overlap_m_ = 0.0;
   std::uint32_t worst_particle_ = 0;
   double power_w_ = 0.0;
+};
+
+// The wall with law `Law` (a ContactLaw): one law per material (the particle's material and
+// the wall's), rescaled to a particle's own size and mass when its material is polydisperse.
+template <class Law>
+class BottomWallOf final : public BottomWall {
+ public:
+  using Normal = typename Law::Normal;
+  static constexpr bool kSlip = Law::kNeedsSlip;
+
+  // laws[m]: the law against a particle of material m with the material's nominal size;
+  // uniform[m]: every particle of material m has that size.
+  BottomWallOf(SinusoidalMotion motion, std::vector<Law> laws, std::vector<bool> uniform, std::size_t particle_count)
+      : BottomWall(motion), laws_(std::move(laws)), uniform_(std::move(uniform)) {
+    if constexpr (kSlip) {
+      tangential_.resize(particle_count);
+      rolling_.resize(particle_count);
+    } else {
+      (void)particle_count;
+    }
+  }
+  std::string law_name() const override { return Law::name(); }
+  bool needs_rotation() const override { return kSlip; }
+
+  void accumulate(ParticleArrays& particles, double time_s) override {
+    const double z_wall = motion_.position(time_s);
+    const double v_wall = motion_.velocity(time_s);
+    double dt = 0.0;
+    if constexpr (kSlip) {
+      dt = std::max(0.0, time_s - last_time_s_);
+      last_time_s_ = time_s;
+    }
+    worst_overlap_m_ = 0.0;
+    double total = 0.0;
+    for (const std::uint32_t i : candidates_) {
+      const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
+      if (overlap <= 0.0) {
+        if constexpr (kSlip) {
+          tangential_[i] = {};
+          rolling_[i] = {};
+        }
+        continue;
+      }
+      const double normal_velocity = particles.velocity[i].z - v_wall;  // > 0 separating
+      const Law& law = law_of(i, particles);
+      typename Normal::History no_history{};
+      const NormalForce nf = law.normal.evaluate(no_history, overlap, normal_velocity);
+      const double f = nf.normal_force_n;
+      particles.force[i].z += f;
+      total += f;
+      if constexpr (kSlip) {
+        ContactGeometry g;
+        g.normal = {0.0, 0.0, 1.0};
+        g.overlap_m = overlap;
+        g.normal_velocity_m_per_s = normal_velocity;
+        g.lever_i_m = particles.radius[i];
+        g.scales = {particles.radius[i], particles.radius[i], 1.0 / particles.inverse_mass[i]};
+        add_slip_geometry(g, particles.velocity[i] - Vec3{0.0, 0.0, v_wall}, particles.angular_velocity[i], Vec3{});
+        ContactForce cf;
+        law.add_slip(tangential_[i], rolling_[i], g, nf, dt, cf);
+        particles.force[i] += cf.force_i;
+        particles.torque[i] += cf.torque_i;
+      }
+      if (overlap > worst_overlap_m_) {
+        worst_overlap_m_ = overlap;
+        worst_particle_ = i;
+      }
+    }
+    power_w_ = total * v_wall;
+  }
+
+  double potential_energy(const ParticleArrays& particles, double time_s) const override {
+    const double z_wall = motion_.position(time_s);
+    double e = 0.0;
+    for (const std::uint32_t i : candidates_) {
+      const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
+      e += law_of(i, particles).normal.potential_energy(overlap);
+    }
+    return e;
+  }
+
+  void save_history(StateRecord& record, const std::string& prefix, const ParticleArrays& particles) const override {
+    if constexpr (kSlip) {
+      std::vector<std::uint32_t> id;
+      std::vector<Vec3> tangential, rolling;
+      for (std::size_t i = 0; i < tangential_.size(); ++i) {
+        const Vec3 t = displacement_of(tangential_[i]), r = displacement_of(rolling_[i]);
+        if (t == Vec3{} && r == Vec3{}) continue;
+        id.push_back(particles.id[i]);
+        tangential.push_back(t);
+        rolling.push_back(r);
+      }
+      record.set(prefix + "_id", std::move(id), "1", "particle id of each wall contact with a history");
+      record.set(prefix + "_tangential", std::move(tangential), "m", "tangential spring displacement");
+      record.set(prefix + "_rolling", std::move(rolling), "m", "rolling spring displacement");
+      record.set(prefix + "_time", last_time_s_, "s", "time of the wall's last evaluation");
+    } else {
+      (void)record, (void)prefix, (void)particles;
+    }
+  }
+  // Particle ids are engine indices here (the engine does not reorder its arrays).
+  void load_history(const StateRecord& record, const std::string& prefix) override {
+    if constexpr (kSlip) {
+      const auto& id = record.get<std::vector<std::uint32_t>>(prefix + "_id");
+      const auto& tangential = record.get<std::vector<Vec3>>(prefix + "_tangential");
+      const auto& rolling = record.get<std::vector<Vec3>>(prefix + "_rolling");
+      if (tangential.size() != id.size() || rolling.size() != id.size())
+        throw std::runtime_error("checkpoint: wall contact histories of unequal lengths");
+      std::fill(tangential_.begin(), tangential_.end(), typename Law::Tangential::History{});
+      std::fill(rolling_.begin(), rolling_.end(), typename Law::Rolling::History{});
+      for (std::size_t q = 0; q < id.size(); ++q) {
+        if (id[q] >= tangential_.size()) throw std::runtime_error("checkpoint: wall contact of an unknown particle");
+        set_displacement(tangential_[id[q]], tangential[q]);
+        set_displacement(rolling_[id[q]], rolling[q]);
+      }
+      last_time_s_ = record.real(prefix + "_time");
+    } else {
+      (void)record, (void)prefix;
+    }
+  }
+
+ private:
+  // The law for particle i: its material's, rescaled when the material is polydisperse.
+  const Law& law_of(std::uint32_t i, const ParticleArrays& particles) const {
+    const std::uint32_t m = particles.material[i];
+    if (uniform_[m]) return laws_[m];
+    scratch_ = laws_[m].rescaled({particles.radius[i], particles.radius[i], 1.0 / particles.inverse_mass[i]});
+    return scratch_;
+  }
+  template <class H>
+  static Vec3 displacement_of(const H& h) {
+    if constexpr (std::is_empty_v<H>) { (void)h; return {}; } else return h.displacement;
+  }
+  template <class H>
+  static void set_displacement(H& h, const Vec3& x) {
+    if constexpr (std::is_empty_v<H>) { (void)h, (void)x; } else h.displacement = x;
+  }
+
+  std::vector<Law> laws_;
+  std::vector<bool> uniform_;
+  mutable Law scratch_{laws_.front()};
+  std::vector<typename Law::Tangential::History> tangential_;
+  std::vector<typename Law::Rolling::History> rolling_;
+  double last_time_s_ = 0.0;
 };
 
 // A reflective plane at z_top (LAMMPS fix wall/reflect): a particle whose surface has
