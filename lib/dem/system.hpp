@@ -92,7 +92,9 @@ class System {
   std::vector<BondingPairTerm*> fast_group() const;
   // Whether the particles rotate (some law has a tangential or rolling part).
   bool rotates() const { return particles_.rotates(); }
-  // Whether the last compute_forces() saw any linear contact (pair or wall) with overlap > 0.
+  // Whether the last compute_forces() saw any linear contact (pair or wall) with overlap > 0,
+  // or a bond whose law has tangential or rolling springs (slow-group springs that limit the
+  // macro step as a linear contact does).
   bool linear_contacts_active() const { return linear_contacts_active_; }
 
   // Bond network of the cohesive particles; nullptr when the scene has no cohesion.

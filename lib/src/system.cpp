@@ -356,6 +356,9 @@ void System::compute_forces(ForceGroup group) {
     if (watch.worst_fraction > kOverlapLimitFraction)
       report_overlap(watch.i, watch.j, watch.worst_overlap_m, watch.contact_distance_m);
     if (!term.bonding() && watch.worst_overlap_m > 0.0) linear_contact = true;
+    // The tangential and rolling springs of bonded pairs are slow-group forces as stiff as
+    // a linear contact can be: while any bond exists the macro step must resolve them too.
+    if (term.bonding() && term.needs_rotation() && bonds_ && bonds_->bond_count() > 0) linear_contact = true;
   }
   if (bottom_wall_) {
     bottom_wall_->accumulate(particles_, time_s_);
