@@ -23,6 +23,7 @@ dem_add_test(test_cli test_main.cpp test_cli.cpp)
 # files through the HDF5 C API.
 dem_add_test(test_checkpoint test_main.cpp test_checkpoint.cpp)
 target_link_libraries(test_checkpoint PRIVATE HDF5::HDF5)
+dem_add_test(test_contact_history test_main.cpp test_contact_history.cpp)
 dem_add_test(test_restart test_main.cpp test_restart.cpp)
 dem_add_test(test_initial_state test_main.cpp test_initial_state.cpp)
 dem_add_test(test_protocols test_main.cpp test_protocols.cpp)

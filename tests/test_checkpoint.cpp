@@ -96,6 +96,16 @@ Scene small_paper_scene(IntegratorKind kind) {
   return s;
 }
 
+// The same with friction and rolling resistance on every contact (pairs and the wall): the
+// particles rotate, and the contacts carry tangential and rolling spring histories.
+Scene small_paper_scene_with_friction(IntegratorKind kind) {
+  Scene s = small_paper_scene(kind);
+  const double k_n = s.linear.stiffness_n_per_m;
+  s.tangential = {"linear_coulomb", {{"friction", 0.3}, {"stiffness", 2.0 / 7.0 * k_n}, {"damping", 0.0}}};
+  s.rolling = {"sds", {{"stiffness", k_n}, {"damping", 0.0}, {"friction", 0.01}}};
+  return s;
+}
+
 }  // namespace
 
 TEST_CASE("StateRecord: every value type round-trips bit for bit through the file") {
@@ -217,9 +227,21 @@ TEST_CASE("read_run_file refuses a missing file and a file that is not HDF5") {
   CHECK_THROWS_WITH_AS(read_run_file(text), doctest::Contains("not an HDF5 file"), std::runtime_error);
 }
 
+template <class K>
+void check_restored_state_continues(const Scene& scene, const std::string& label);
+
 TEST_CASE_TEMPLATE("System and integrator state restored mid-run continue bit for bit", K, DEM_INTEGRATOR_KINDS) {
+  check_restored_state_continues<K>(small_paper_scene(K::kind), "");
+}
+
+TEST_CASE_TEMPLATE("... and so do they with friction and rolling resistance (rotation, contact histories)", K,
+                   DEM_INTEGRATOR_KINDS) {
+  check_restored_state_continues<K>(small_paper_scene_with_friction(K::kind), "friction_");
+}
+
+template <class K>
+void check_restored_state_continues(const Scene& scene, const std::string& label) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const Scene scene = small_paper_scene(K::kind);
   // Blocks of 1.25e-6 s as the run loop's samples; save after block 16 (t = 2e-5 s, in the
   // middle of the agglomerate's ruptures), continue to block 32.
   const double block = 1.25e-6;
@@ -234,7 +256,7 @@ TEST_CASE_TEMPLATE("System and integrator state restored mid-run continue bit fo
   const std::vector<graph::BondEvent> log(a.bonds()->events().begin(), a.bonds()->events().end());
 
   // Through the file, as --resume does.
-  const std::string path = temp_file(std::string("state_") + K::name + ".h5");
+  const std::string path = temp_file("state_" + label + K::name + ".h5");
   {
     RunWriter w(path, metadata(a.particles().size()), two_columns());
     w.append_events(log);
@@ -253,6 +275,9 @@ TEST_CASE_TEMPLATE("System and integrator state restored mid-run continue bit fo
   CHECK(same_bytes(b.particles().position, a.particles().position));
   CHECK(same_bytes(b.particles().velocity, a.particles().velocity));
   CHECK(same_bytes(b.particles().force, a.particles().force));
+  CHECK(b.rotates() == a.rotates());
+  CHECK(same_bytes(b.particles().angular_velocity, a.particles().angular_velocity));
+  CHECK(same_bytes(b.particles().torque, a.particles().torque));
   CHECK(same_bytes(b.time(), a.time()));
   CHECK(same_bytes(b.wall_work(), a.wall_work()));
   CHECK(b.bonds()->bond_count() == a.bonds()->bond_count());
@@ -275,13 +300,20 @@ TEST_CASE_TEMPLATE("System and integrator state restored mid-run continue bit fo
   CHECK(same_bytes(b.particles().position, a.particles().position));
   CHECK(same_bytes(b.particles().velocity, a.particles().velocity));
   CHECK(same_bytes(b.particles().force, a.particles().force));
+  CHECK(same_bytes(b.particles().angular_velocity, a.particles().angular_velocity));
   CHECK(same_bytes(b.wall_work(), a.wall_work()));
   CHECK(same_bytes(b.mechanical_energy(), a.mechanical_energy()));
+  if (a.rotates()) {  // the friction acted: some particle spins
+    double fastest_spin = 0.0;
+    for (const Vec3& w : a.particles().angular_velocity) fastest_spin = std::max(fastest_spin, norm(w));
+    CHECK(fastest_spin > 0.0);
+    MESSAGE(label << K::name << ": fastest spin " << fastest_spin << " rad/s");
+  }
   const auto ea = a.bonds()->events(), eb = b.bonds()->events();
   CHECK(same_events(ea, eb));
   CHECK(ia->stats().macro_steps == ib->stats().macro_steps);
   CHECK(ia->report() == ib->report());
-  MESSAGE(std::string(K::name) << ": " << ia->stats().macro_steps << " steps, " << ea.size() << " events (" << events_at_save
+  MESSAGE(label << K::name << ": " << ia->stats().macro_steps << " steps, " << ea.size() << " events (" << events_at_save
                   << " at the checkpoint)");
 }
 
