@@ -2,6 +2,7 @@ add_library(dem_lib
   src/neighbor_search.cpp
   src/system.cpp
   src/observables.cpp
+  src/wall_motion.cpp
   src/pair_models.cpp
   src/scene.cpp
   src/scene_loader.cpp
