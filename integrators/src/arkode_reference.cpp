@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <fmt/format.h>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -17,7 +18,7 @@
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/contact/pair_models.hpp"
-#include "dem/forces/walls.hpp"
+#include "dem/forces/wall_motion.hpp"
 #include "dem/periodic_box.hpp"
 
 namespace dem {
@@ -64,7 +65,7 @@ struct ArkodeReference::Impl {
   std::vector<Vec3> x0;
   std::vector<double> radius, inverse_mass, mass;
   double gravity = 0.0;
-  std::optional<SinusoidalMotion> wall;
+  std::unique_ptr<const WallMotion> wall;  // null without a bottom wall
   std::optional<LinearSpringDashpot> wall_law;
   std::vector<Pair> pairs;
   std::vector<std::uint8_t> active;  // per component: in contact (linear, wall) or bonded (JKR)
@@ -164,8 +165,7 @@ struct ArkodeReference::Impl {
   std::pair<double, double> root_rates(std::size_t k, double time_s, const double* state, const double* accel) const {
     if (is_wall(k)) {
       const std::size_t i = k - pairs.size();
-      const double w = wall->angular_frequency();
-      const double a_wall = -w * w * (wall->position(time_s) - wall->offset_m);
+      const double a_wall = wall->acceleration(time_s);
       return {-(state[3 * n + 3 * i + 2] - wall->velocity(time_s)), -(accel[3 * i + 2] - a_wall)};
     }
     const Geometry g = geometry(pairs[k], state, accel);
@@ -465,11 +465,7 @@ ArkodeReference::Impl::Impl(const Scene& scene, ReferenceSettings s) : settings(
     throw std::invalid_argument("ArkodeReference: the box must exceed two contact distances in x and y");
   if (scene.bottom_wall) {
     wall_law = bottom_wall_law(scene);
-    wall.emplace();
-    if (scene.vibration) {
-      const VibrationSettings& v = *scene.vibration;
-      *wall = SinusoidalMotion{v.offset_m, v.amplitude_m, v.frequency_hz, v.phase_rad};
-    }
+    wall = make_wall_motion(scene);
   }
   active.assign(component_count(), 0);
 

@@ -45,7 +45,7 @@ void Hybrid::classify(const System& system, double d_interval) {
   const std::size_t n = p.size();
   const double g = system.has_gravity() ? norm(system.gravity()) : 0.0;
   const BottomWall* wall = system.bottom_wall();
-  const double wall_speed = wall ? std::abs(wall->motion().amplitude_m * wall->motion().angular_frequency()) : 0.0;
+  const double wall_speed = wall ? wall->motion().top_speed() : 0.0;
   double fastest = 0.0;
   for (std::size_t i = 0; i < n; ++i) fastest = std::max(fastest, norm(p.velocity[i]));
   // S: a wall bounce adds at most 2 U0; an oblique collision of equal masses can raise a

@@ -30,7 +30,7 @@ double Multirate::choose_macro_step(const System& system) const {
   }
   // The wall: the particle falls at most at |v_z| + g h_max, the wall rises at most at its top speed.
   if (const BottomWall* wall = system.bottom_wall()) {
-    const double wall_speed = std::abs(wall->motion().amplitude_m * wall->motion().angular_frequency());
+    const double wall_speed = wall->motion().top_speed();
     const double highest = wall->motion().highest_position();
     for (std::size_t i = 0; i < p.size(); ++i) {
       const double gap = p.position[i].z - p.radius[i] - highest;

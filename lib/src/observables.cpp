@@ -6,6 +6,7 @@
 #include <numbers>
 #include <numeric>
 
+#include "dem/forces/wall_motion.hpp"
 #include "dem/periodic_box.hpp"
 
 namespace dem {
@@ -73,7 +74,7 @@ std::vector<double> sample_values(const Sample& s) {
 double energy_ratio(const Scene& scene) {
   const Material* cohesive = scene.cohesive_material();
   if (!scene.vibration || !cohesive) return kNaN;
-  const double wall_speed = 2.0 * std::numbers::pi * scene.vibration->amplitude_m * scene.vibration->frequency_hz;
+  const double wall_speed = make_wall_motion(scene)->top_speed();  // the sinusoid's A omega
   const double d = cohesive->diameter_m;
   return wall_speed * wall_speed / (std::numbers::pi * d * d * cohesive->surface_energy_j_per_m2 / cohesive->mass_kg());
 }

@@ -49,10 +49,7 @@ System::System(const Scene& scene) : scene_(scene) {
 
   // Reference speed for the blow-up check: the fastest of the wall, the initial particles
   // and a free fall over the initial height range; at least 1 mm/s.
-  const double highest_wall_speed =
-      scene.bottom_wall && scene.vibration
-          ? std::abs(2.0 * std::numbers::pi * scene.vibration->frequency_hz * scene.vibration->amplitude_m)
-          : 0.0;
+  const double highest_wall_speed = scene.bottom_wall ? make_wall_motion(scene)->top_speed() : 0.0;
   double reference_speed = std::max(1e-3, highest_wall_speed);
   double z_low = std::numeric_limits<double>::infinity(), z_high = -z_low;
   for (std::size_t i = 0; i < n; ++i) {
@@ -129,14 +126,9 @@ System::System(const Scene& scene) : scene_(scene) {
   pair_lists_.resize(pair_terms_.size());
 
   if (scene.bottom_wall) {
-    SinusoidalMotion motion;
-    if (scene.vibration) {
-      motion = {scene.vibration->offset_m, scene.vibration->amplitude_m, scene.vibration->frequency_hz,
-                scene.vibration->phase_rad};
-    }
     const LinearSpringDashpot wall_law = *bottom_wall_law(scene);
     const double k_wall = wall_law.params().stiffness_n_per_m;
-    bottom_wall_.emplace(motion, wall_law);
+    bottom_wall_.emplace(make_wall_motion(scene), wall_law);
     for (std::size_t a = 0; a < m; ++a) {
       if (count_of_material[a] == 0) continue;
       const double mass = scene.materials[a].mass_kg();

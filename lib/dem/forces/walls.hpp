@@ -1,44 +1,18 @@
 #pragma once
-// Walls: the smooth bottom wall, moved sinusoidally, and the reflective top wall.
+// Walls: the smooth bottom wall, moved by a prescribed WallMotion (wall_motion.hpp), and the
+// reflective top wall.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <numbers>
+#include <memory>
+#include <utility>
 #include <vector>
 
 #include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/forces/wall_motion.hpp"
 #include "dem/particles.hpp"
 
 namespace dem {
-
-// z_w(t) = offset + A sin(2 pi f t + phase)
-struct SinusoidalMotion {
-  double offset_m = 0.0;
-  double amplitude_m = 0.0;
-  double frequency_hz = 0.0;
-  double phase_rad = 0.0;
-
-  double angular_frequency() const { return 2.0 * std::numbers::pi * frequency_hz; }
-  double position(double t) const { return offset_m + amplitude_m * std::sin(angular_frequency() * t + phase_rad); }
-  double velocity(double t) const {
-    const double w = angular_frequency();
-    return amplitude_m * w * std::cos(w * t + phase_rad);
-  }
-  double highest_position() const { return offset_m + std::abs(amplitude_m); }
-  // The highest position over [t0, t1]: the ends, or a crest inside.
-  double highest_position(double t0, double t1) const {
-    const double w = angular_frequency();
-    double highest = std::max(position(t0), position(t1));
-    if (amplitude_m == 0.0 || w == 0.0) return highest;
-    // Crests where w t + phase = pi/2 + 2 pi k (A > 0) or 3 pi/2 + 2 pi k (A < 0).
-    const double crest_phase = amplitude_m > 0.0 ? 0.5 * std::numbers::pi : 1.5 * std::numbers::pi;
-    const double period = 2.0 * std::numbers::pi / w;
-    const double first = (crest_phase - phase_rad) / w;
-    const double k = std::ceil((t0 - first) / period);
-    if (first + k * period <= t1) highest = highest_position();
-    return highest;
-  }
-};
 
 // A smooth plane below the particles. Contact: the linear spring on the overlap
 // R - (z - z_w), with the dashpot acting on v_z - v_w (none for the elastic wall: the
@@ -47,16 +21,16 @@ struct SinusoidalMotion {
 class BottomWall {
  public:
   // The law's contact distance is unused: the wall's contact distance is each particle's radius.
-  BottomWall(SinusoidalMotion motion, LinearSpringDashpot law) : motion_(motion), law_(law) {}
+  BottomWall(std::unique_ptr<const WallMotion> motion, LinearSpringDashpot law) : motion_(std::move(motion)), law_(law) {}
 
-  const SinusoidalMotion& motion() const { return motion_; }
+  const WallMotion& motion() const { return *motion_; }
   const LinearSpringDashpot& law() const { return law_; }
 
   // Particles whose surface is within `skin` of the wall's highest position (of all, or of
   // the listed ones).
   void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
     candidates_.clear();
-    const double reach = motion_.highest_position() + skin_m;
+    const double reach = motion_->highest_position() + skin_m;
     auto consider = [&](std::size_t i) {
       if (particles.position[i].z - particles.radius[i] < reach) candidates_.push_back(static_cast<std::uint32_t>(i));
     };
@@ -69,8 +43,8 @@ class BottomWall {
 
   // Adds the wall forces at time t; remembers the largest overlap (numerical-trouble check).
   void accumulate(ParticleArrays& particles, double time_s) {
-    const double z_wall = motion_.position(time_s);
-    const double v_wall = motion_.velocity(time_s);
+    const double z_wall = motion_->position(time_s);
+    const double v_wall = motion_->velocity(time_s);
     worst_overlap_m_ = 0.0;
     double total = 0.0;
     for (const std::uint32_t i : candidates_) {
@@ -91,13 +65,13 @@ class BottomWall {
   double power() const { return power_w_; }
 
   std::size_t count_contacts(const ParticleArrays& particles, double time_s) const {
-    const double z_wall = motion_.position(time_s);
+    const double z_wall = motion_->position(time_s);
     std::size_t n = 0;
     for (const std::uint32_t i : candidates_) n += particles.radius[i] - (particles.position[i].z - z_wall) > 0.0;
     return n;
   }
   double potential_energy(const ParticleArrays& particles, double time_s) const {
-    const double z_wall = motion_.position(time_s);
+    const double z_wall = motion_->position(time_s);
     double e = 0.0;
     for (const std::uint32_t i : candidates_) {
       const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
@@ -110,7 +84,7 @@ class BottomWall {
   std::size_t candidate_count() const { return candidates_.size(); }
 
  private:
-  SinusoidalMotion motion_;
+  std::unique_ptr<const WallMotion> motion_;  // never null
   LinearSpringDashpot law_;
   std::vector<std::uint32_t> candidates_;
   double worst_overlap_m_ = 0.0;
