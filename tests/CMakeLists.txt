@@ -132,6 +132,9 @@ add_test(NAME scene_paper_no_cohesion_run
 # `dem study work-precision`).
 dem_add_test(test_integrators_vs_arkode test_main.cpp test_integrators_vs_arkode.cpp)
 target_link_libraries(test_integrators_vs_arkode PRIVATE dem_app)
+# The wall's motion kinds (analytic, finite differences, the interval bound) and a particle
+# on a wall driven by a sum of sinusoids, every integrator against the ARKODE reference.
+dem_add_test(test_wall_motion test_main.cpp test_wall_motion.cpp)
 
 # --- issue 9: python reader (python/dem_h5) and examples/ ---
 execute_process(COMMAND ${DEM_PYTHON} -c "import pandas, networkx" RESULT_VARIABLE DEM_PYTHON_PANDAS OUTPUT_QUIET ERROR_QUIET)
