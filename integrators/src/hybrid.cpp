@@ -59,6 +59,11 @@ void Hybrid::classify(const System& system, double d_interval) {
 
   // A particle certified free for the last interval must not be in contact now.
   bool check = was_free_.size() == n;
+  if (check && wall) {  // nor below the wall's surface (the interval bound was too low)
+    const double z_wall = wall->motion().position(system.time());
+    for (std::size_t i = 0; i < n; ++i)
+      if (was_free_[i] && p.position[i].z - p.radius[i] < z_wall) ++hybrid_stats_.certification_failures;
+  }
   free_.assign(n, 1);
   for (const std::uint32_t i : system.cohesive_particles()) free_[i] = 0;
   for (std::size_t i = 0; i < n; ++i) {

@@ -25,8 +25,8 @@
 // then advance by the exact ballistic solution x += v T + g T^2/2, v += g T. An interval
 // ends early when a neighbour rebuild falls due. When too few particles are free the
 // interval is an ordinary multirate step. The share of particle-steps saved is reported,
-// and so is every pair found in contact at the next interval with a particle that was
-// certified free (a certification failure; the tests require none).
+// and so is every pair (or wall contact) found at the next interval with a particle that
+// was certified free (a certification failure; the tests require none).
 #include <vector>
 
 #include "dem/integrators/multirate.hpp"
@@ -41,7 +41,7 @@ struct HybridSettings {
 struct HybridStats {
   std::uint64_t intervals = 0;        // event-driven intervals
   std::uint64_t free_particle_steps = 0;  // particle-steps taken ballistically instead of stepped
-  std::uint64_t certification_failures = 0;  // pairs found in contact with a particle certified free (must stay 0)
+  std::uint64_t certification_failures = 0;  // pairs or wall contacts found with a particle certified free (must stay 0)
 };
 
 class Hybrid final : public Multirate {
