@@ -4,6 +4,7 @@ add_library(dem_lib
   src/observables.cpp
   src/contact_terms.cpp
   src/law_catalog.cpp
+  src/wall_motion.cpp
   src/pair_models.cpp
   src/scene.cpp
   src/scene_loader.cpp

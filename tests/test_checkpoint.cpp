@@ -307,13 +307,13 @@ void check_restored_state_continues(const Scene& scene, const std::string& label
     double fastest_spin = 0.0;
     for (const Vec3& w : a.particles().angular_velocity) fastest_spin = std::max(fastest_spin, norm(w));
     CHECK(fastest_spin > 0.0);
-    MESSAGE(label << K::name << ": fastest spin " << fastest_spin << " rad/s");
+    MESSAGE(label << std::string(K::name) << ": fastest spin " << fastest_spin << " rad/s");
   }
   const auto ea = a.bonds()->events(), eb = b.bonds()->events();
   CHECK(same_events(ea, eb));
   CHECK(ia->stats().macro_steps == ib->stats().macro_steps);
   CHECK(ia->report() == ib->report());
-  MESSAGE(label << K::name << ": " << ia->stats().macro_steps << " steps, " << ea.size() << " events (" << events_at_save
+  MESSAGE(label << std::string(K::name) << ": " << ia->stats().macro_steps << " steps, " << ea.size() << " events (" << events_at_save
                   << " at the checkpoint)");
 }
 

@@ -66,7 +66,7 @@ std::unique_ptr<PairTermBase> make_pair_term(const Scene& scene, std::uint32_t a
   return term;
 }
 
-std::unique_ptr<BottomWall> make_bottom_wall(const Scene& scene, SinusoidalMotion motion,
+std::unique_ptr<BottomWall> make_bottom_wall(const Scene& scene, std::unique_ptr<const WallMotion> motion,
                                              const std::vector<std::size_t>& particles_of_material,
                                              const std::vector<bool>& uniform_by_material,
                                              std::size_t particle_count) {
@@ -97,7 +97,7 @@ std::unique_ptr<BottomWall> make_bottom_wall(const Scene& scene, SinusoidalMotio
     const Law first = law_of(static_cast<std::uint32_t>(first_used));
     for (std::uint32_t m = 0; m < scene.materials.size(); ++m)
       laws.push_back(m == first_used || particles_of_material[m] == 0 ? first : law_of(m));
-    wall = std::make_unique<BottomWallOf<Law>>(motion, std::move(laws), uniform_by_material, particle_count);
+    wall = std::make_unique<BottomWallOf<Law>>(std::move(motion), std::move(laws), uniform_by_material, particle_count);
   };
   const bool found_tangential = visit_law(TangentialLaws{}, tangential.model, [&](auto t) {
     visit_law(RollingLaws{}, rolling.model, [&](auto r) {

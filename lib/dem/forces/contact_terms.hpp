@@ -22,7 +22,7 @@ std::unique_ptr<PairTermBase> make_pair_term(const Scene& scene, std::uint32_t m
 // The bottom wall, for a scene that has one. particles_of_material[m]: how many particles have
 // material m (a material without any needs no law); uniform_by_material[m]: all of them have
 // the material's diameter.
-std::unique_ptr<BottomWall> make_bottom_wall(const Scene& scene, SinusoidalMotion motion,
+std::unique_ptr<BottomWall> make_bottom_wall(const Scene& scene, std::unique_ptr<const WallMotion> motion,
                                              const std::vector<std::size_t>& particles_of_material,
                                              const std::vector<bool>& uniform_by_material, std::size_t particle_count);
 

@@ -1,49 +1,22 @@
 #pragma once
-// Walls: the bottom wall, moved sinusoidally, with a contact law, and the reflective top wall.
+// Walls: the bottom wall, moved by a prescribed WallMotion (wall_motion.hpp), with a contact
+// law, and the reflective top wall.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <numbers>
-#include <vector>
-
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <utility>
+#include <vector>
 
 #include "dem/contact/contact_law.hpp"
+#include "dem/forces/wall_motion.hpp"
 #include "dem/particles.hpp"
 #include "dem/state_record.hpp"
 
 namespace dem {
-
-// z_w(t) = offset + A sin(2 pi f t + phase)
-struct SinusoidalMotion {
-  double offset_m = 0.0;
-  double amplitude_m = 0.0;
-  double frequency_hz = 0.0;
-  double phase_rad = 0.0;
-
-  double angular_frequency() const { return 2.0 * std::numbers::pi * frequency_hz; }
-  double position(double t) const { return offset_m + amplitude_m * std::sin(angular_frequency() * t + phase_rad); }
-  double velocity(double t) const {
-    const double w = angular_frequency();
-    return amplitude_m * w * std::cos(w * t + phase_rad);
-  }
-  double highest_position() const { return offset_m + std::abs(amplitude_m); }
-  // The highest position over [t0, t1]: the ends, or a crest inside.
-  double highest_position(double t0, double t1) const {
-    const double w = angular_frequency();
-    double highest = std::max(position(t0), position(t1));
-    if (amplitude_m == 0.0 || w == 0.0) return highest;
-    // Crests where w t + phase = pi/2 + 2 pi k (A > 0) or 3 pi/2 + 2 pi k (A < 0).
-    const double crest_phase = amplitude_m > 0.0 ? 0.5 * std::numbers::pi : 1.5 * std::numbers::pi;
-    const double period = 2.0 * std::numbers::pi / w;
-    const double first = (crest_phase - phase_rad) / w;
-    const double k = std::ceil((t0 - first) / period);
-    if (first + k * period <= t1) highest = highest_position();
-    return highest;
-  }
-};
 
 // A plane below the particles, moving along z. Contact: a composed contact law
 // (dem/contact/contact_law.hpp) on the overlap R - (z - z_w), with the normal n = +z, the
@@ -52,10 +25,10 @@ struct SinusoidalMotion {
 // particles that can reach the wall before the next neighbour rebuild are checked.
 class BottomWall {
  public:
-  explicit BottomWall(SinusoidalMotion motion) : motion_(motion) {}
+  explicit BottomWall(std::unique_ptr<const WallMotion> motion) : motion_(std::move(motion)) {}
   virtual ~BottomWall() = default;
 
-  const SinusoidalMotion& motion() const { return motion_; }
+  const WallMotion& motion() const { return *motion_; }
   virtual std::string law_name() const = 0;
   virtual bool needs_rotation() const = 0;
 
@@ -63,7 +36,7 @@ class BottomWall {
   // the listed ones).
   void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
     candidates_.clear();
-    const double reach = motion_.highest_position() + skin_m;
+    const double reach = motion_->highest_position() + skin_m;
     auto consider = [&](std::size_t i) {
       if (particles.position[i].z - particles.radius[i] < reach) candidates_.push_back(static_cast<std::uint32_t>(i));
     };
@@ -81,7 +54,7 @@ class BottomWall {
   double power() const { return power_w_; }
 
   std::size_t count_contacts(const ParticleArrays& particles, double time_s) const {
-    const double z_wall = motion_.position(time_s);
+    const double z_wall = motion_->position(time_s);
     std::size_t n = 0;
     for (const std::uint32_t i : candidates_) n += particles.radius[i] - (particles.position[i].z - z_wall) > 0.0;
     return n;
@@ -95,7 +68,7 @@ class BottomWall {
   virtual void load_history(const StateRecord& record, const std::string& prefix) = 0;
 
  protected:
-  SinusoidalMotion motion_;
+  std::unique_ptr<const WallMotion> motion_;
   std::vector<std::uint32_t> candidates_;
   double worst_overlap_m_ = 0.0;
   std::uint32_t worst_particle_ = 0;
@@ -112,8 +85,9 @@ class BottomWallOf final : public BottomWall {
 
   // laws[m]: the law against a particle of material m with the material's nominal size;
   // uniform[m]: every particle of material m has that size.
-  BottomWallOf(SinusoidalMotion motion, std::vector<Law> laws, std::vector<bool> uniform, std::size_t particle_count)
-      : BottomWall(motion), laws_(std::move(laws)), uniform_(std::move(uniform)) {
+  BottomWallOf(std::unique_ptr<const WallMotion> motion, std::vector<Law> laws, std::vector<bool> uniform,
+               std::size_t particle_count)
+      : BottomWall(std::move(motion)), laws_(std::move(laws)), uniform_(std::move(uniform)) {
     if constexpr (kSlip) {
       tangential_.resize(particle_count);
       rolling_.resize(particle_count);
@@ -125,8 +99,8 @@ class BottomWallOf final : public BottomWall {
   bool needs_rotation() const override { return kSlip; }
 
   void accumulate(ParticleArrays& particles, double time_s) override {
-    const double z_wall = motion_.position(time_s);
-    const double v_wall = motion_.velocity(time_s);
+    const double z_wall = motion_->position(time_s);
+    const double v_wall = motion_->velocity(time_s);
     double dt = 0.0;
     if constexpr (kSlip) {
       dt = std::max(0.0, time_s - last_time_s_);
@@ -172,7 +146,7 @@ class BottomWallOf final : public BottomWall {
   }
 
   double potential_energy(const ParticleArrays& particles, double time_s) const override {
-    const double z_wall = motion_.position(time_s);
+    const double z_wall = motion_->position(time_s);
     double e = 0.0;
     for (const std::uint32_t i : candidates_) {
       const double overlap = particles.radius[i] - (particles.position[i].z - z_wall);
