@@ -89,7 +89,7 @@ Scene pulled_dimer(double speed) {
 Scene chain_on_wall() {
   Scene s = base_scene(1e-3, JkrDamping::tsuji);
   s.gravity_m_per_s2 = 9.81;
-  s.bottom_wall = BottomWallSettings{1540.9512};
+  s.bottom_wall = BottomWallSettings{.stiffness_n_per_m = 1540.9512};
   VibrationSettings vib;
   vib.frequency_hz = 100.0;
   vib.amplitude_m = 6.5623e-4;  // phi = 17

@@ -82,8 +82,8 @@ struct BottomWallSettings {
   double restitution = 1.0;        // the wall's normal restitution (1: the paper's elastic wall)
   // The wall's elastic constants, for a Hertz normal law or a Mindlin tangential law at the
   // wall (required then; an error otherwise).
-  std::optional<double> youngs_modulus_pa;
-  std::optional<double> poisson_ratio;
+  std::optional<double> youngs_modulus_pa{};
+  std::optional<double> poisson_ratio{};
   // The tangential and rolling laws act at the wall too when true (default: true when
   // [contact.tangential] / [contact.rolling] name a model).
   bool friction = true;
@@ -120,7 +120,7 @@ struct ParticleSpec {
   // The particle's own diameter: the material's `diameter`, a draw from the material's
   // diameter distribution, or the list entry's `diameter` (polydisperse scenes).
   double diameter_m = 0.0;
-  Vec3 angular_velocity_rad_per_s;  // [[particles.list]] angular_velocity; used only when a law rotates
+  Vec3 angular_velocity_rad_per_s{};  // [[particles.list]] angular_velocity; used only when a law rotates
   double radius_m() const { return 0.5 * diameter_m; }
 };
 
