@@ -10,6 +10,7 @@ add_library(dem_lib
   src/writer_process.cpp
   src/snapshot_file.cpp
   src/xdmf.cpp
+  src/least_squares.cpp
   src/breakage_rate.cpp
   src/breakage_ensemble.cpp
   src/initial_state.cpp

@@ -16,6 +16,7 @@ dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.c
 dem_add_test(test_scene test_main.cpp test_scene.cpp)
 dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 dem_add_test(test_breakage_rate test_main.cpp test_breakage_rate.cpp)
+dem_add_test(test_least_squares test_main.cpp test_least_squares.cpp)
 dem_add_test(test_breakage_ensemble test_main.cpp test_breakage_ensemble.cpp)
 target_link_libraries(test_run_writer PRIVATE HDF5::HDF5)  # reads the files back through the C API
 dem_add_test(test_cli test_main.cpp test_cli.cpp)

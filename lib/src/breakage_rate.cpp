@@ -1,4 +1,5 @@
 // The breakage-rate fits (dem/analysis/breakage_rate.hpp).
+#include "dem/eigen.hpp"  // first: see there
 #include "dem/analysis/breakage_rate.hpp"
 
 #include <algorithm>
@@ -6,44 +7,47 @@
 #include <limits>
 #include <stdexcept>
 
+#include "dem/analysis/least_squares.hpp"
+
 namespace dem::analysis {
 
 LineFit fit_line(const std::vector<double>& x, const std::vector<double>& y) {
   if (x.size() != y.size()) throw std::invalid_argument("fit_line: x and y differ in length");
   const std::size_t n = x.size();
   if (n < 2) throw std::invalid_argument("fit_line: fewer than 2 points");
-  double mean_x = 0.0, mean_y = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(x[i]) || !std::isfinite(y[i])) throw std::invalid_argument("fit_line: a non-finite value");
-    mean_x += x[i];
-    mean_y += y[i];
-  }
-  mean_x /= static_cast<double>(n);
-  mean_y /= static_cast<double>(n);
-  // Centred sums: no cancellation when x sits far from 0.
-  double sxx = 0.0, sxy = 0.0, syy = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double dx = x[i] - mean_x, dy = y[i] - mean_y;
-    sxx += dx * dx;
-    sxy += dx * dy;
-    syy += dy * dy;
-  }
-  if (!(sxx > 0.0)) throw std::invalid_argument("fit_line: all x equal");
+  if (std::all_of(x.begin(), x.end(), [&](double v) { return v == x.front(); }))
+    throw std::invalid_argument("fit_line: all x equal");
+  const Eigen::Index rows = static_cast<Eigen::Index>(n);
+  // Copied into Eigen's own (aligned) storage, not mapped: Eigen's vectorised sums peel
+  // the elements before the first aligned one, so over a std::vector their order of
+  // summation, and so the last bit of the fit, would depend on where the heap put the data.
+  const Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(x.data(), rows);
+  const Eigen::VectorXd ys = Eigen::Map<const Eigen::VectorXd>(y.data(), rows);
+  // The design [1, (x - mean_x) / scale]: centred, so that x far from 0 does not make the
+  // columns nearly parallel, and scaled to |entries| <= 1 like the column of ones, so that
+  // the QR's rank threshold judges dependence, not the units of x (least_squares.hpp).
+  const double mean_x = xs.mean();
+  const double scale = (xs.array() - mean_x).abs().maxCoeff();
+  Eigen::MatrixXd design(rows, 2);
+  design.col(0).setOnes();
+  design.col(1) = (xs.array() - mean_x) / scale;
+  const LeastSquaresSolution solution = solve_least_squares(design, ys);
+
+  // Back to y = intercept + slope x: (intercept, slope) = J beta, J = [1, -mean_x / scale;
+  // 0, 1 / scale], and their covariance J C J^T.
+  const double shift = mean_x / scale;
+  const Eigen::Vector2d beta = solution.coefficients;
+  const Eigen::Matrix2d c = solution.covariance;
   LineFit f;
   f.points = n;
-  f.slope = sxy / sxx;
-  f.intercept = mean_y - f.slope * mean_x;
-  double ss_res = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double r = y[i] - (f.intercept + f.slope * x[i]);
-    ss_res += r * r;
-  }
-  f.slope_stderr = n > 2 ? std::sqrt(ss_res / static_cast<double>(n - 2) / sxx) : std::numeric_limits<double>::quiet_NaN();
-  // Var(intercept) = s^2 (1/n + mean_x^2 / Sxx), s^2 = SS_res / (n - 2).
-  f.intercept_stderr = n > 2 ? std::sqrt(ss_res / static_cast<double>(n - 2) *
-                                         (1.0 / static_cast<double>(n) + mean_x * mean_x / sxx))
-                             : std::numeric_limits<double>::quiet_NaN();
-  f.r_squared = syy > 0.0 ? 1.0 - ss_res / syy : std::numeric_limits<double>::quiet_NaN();
+  f.slope = beta(1) / scale;
+  f.intercept = beta(0) - shift * beta(1);
+  f.slope_stderr = std::sqrt(c(1, 1)) / scale;  // NaN with 2 points (no degree of freedom)
+  f.intercept_stderr = std::sqrt(c(0, 0) - 2.0 * shift * c(0, 1) + shift * shift * c(1, 1));
+  const double syy = (ys.array() - ys.mean()).square().sum();
+  f.r_squared = syy > 0.0 ? 1.0 - solution.residual_sum_of_squares / syy : std::numeric_limits<double>::quiet_NaN();
   return f;
 }
 
