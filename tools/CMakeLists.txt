@@ -7,6 +7,7 @@ add_library(dem_app
   export_command.cpp
   verify_command.cpp
   bench_command.cpp
+  bench_vec3_eigen.cpp
   study_command.cpp
   breakage_study.cpp
   breakage_kinetics.cpp
@@ -14,7 +15,8 @@ add_library(dem_app
 )
 target_include_directories(dem_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(Threads REQUIRED)
-target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE fmt::fmt Threads::Threads dem_compile_options)
+# Eigen3::Eigen: bench_vec3_eigen.cpp uses it directly (dem::lib also brings it, publicly).
+target_link_libraries(dem_app PUBLIC dem::integrators dem::lib PRIVATE Eigen3::Eigen fmt::fmt Threads::Threads dem_compile_options)
 # DEM_SOURCE_DIR: where a dem run from the build tree finds its scenes and scripts
 # (data_paths.cpp; an installed dem uses <prefix>/share/dem instead).
 target_compile_definitions(dem_app PRIVATE DEM_VERSION="${PROJECT_VERSION}" DEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

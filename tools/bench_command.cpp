@@ -1,5 +1,6 @@
 // `dem bench`: speed of the fixed-step engine on the paper's scene (or, with
-// --checksum-cost, what the file's checksums cost a run). Prints figures; it
+// --checksum-cost, what the file's checksums cost a run; with --vec3-vs-eigen, the pair
+// loop over Eigen's vectors against dem::Vec3, bench_vec3_eigen.cpp). Prints figures; it
 // checks nothing (tests do that). Every case runs in this one process, so ratios between
 // cases are measured under the same machine load.
 #include <fcntl.h>
@@ -20,6 +21,7 @@
 #include <utility>
 #include <vector>
 
+#include "bench_vec3_eigen.hpp"
 #include "commands.hpp"
 #include "dem/integrators/velocity_verlet.hpp"
 #include "dem/scene/scene_loader.hpp"
@@ -239,6 +241,7 @@ int checksum_cost(const BenchRequest& request) {
 
 int bench_command(const BenchRequest& request) {
   if (request.checksum_cost) return checksum_cost(request);
+  if (request.vec3_vs_eigen) return bench_vec3_vs_eigen(request);
   Scene paper, large;
   try {
     paper = load_scene_file(request.scene_path, request.overrides);

@@ -38,6 +38,9 @@ struct BenchRequest {
   // Instead: the cost of the file's checksums, `dem run` of the scene with and without them,
   // `windows` runs each (docs/performance.md).
   bool checksum_cost = false;
+  // Instead: the pair-force loop over dem::Vec3 against the same loop over Eigen::Vector3d,
+  // 20 x `windows` interleaved pairs of timings (docs/performance.md).
+  bool vec3_vs_eigen = false;
 };
 int bench_command(const BenchRequest& request);
 

@@ -63,6 +63,9 @@ int main(int argc, char** argv) {
   bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
                       "Instead: `dem run` of the scene with its full output, with and without checksums, --windows "
                       "runs each, interleaved");
+  bench_cmd->add_flag("--vec3-vs-eigen", bench.vec3_vs_eigen,
+                      "Instead: the pair-force loop over dem::Vec3 against the same loop over Eigen::Vector3d, "
+                      "20 x --windows interleaved pairs of timings");
 
   dem::StudyRequest study;
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");

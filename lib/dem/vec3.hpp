@@ -1,6 +1,15 @@
 #pragma once
 // A plain 3-vector of doubles for particle state and geometry. The hot loops work on
-// arrays of these; Eigen is used where linear algebra serves (not in the pair loop).
+// arrays of these. Eigen is used where linear algebra serves: the least-squares fits of the
+// analysis (dem/analysis/least_squares.hpp). Speed is not why the particle state keeps this
+// type: the linear spring-dashpot pair loop over the paper's bed, written once over Vec3 and
+// once over Eigen::Vector3d (`dem bench --vec3-vs-eigen`, docs/performance.md, "Vec3 or
+// Eigen"), takes 0.93 to 1.02 times as long over Eigen (median of 200 interleaved pairs of
+// timings, 11 runs), 0.94 to 0.98 on the fastest windows of the 8 runs at lighter load; with
+// -ffp-contract=off, where the two give bitwise the same forces, 1.00 to 1.03. It stays
+// because the engine, the integrators and the readers and writers are written over it and
+// the contact-model layer is rewriting the pair loop now: a switch would touch all of them
+// for no measured gain, and could follow that rewrite at no cost in speed.
 #include <cmath>
 
 namespace dem {
