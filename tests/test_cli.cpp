@@ -466,6 +466,22 @@ TEST_CASE("issue 9: dem --version prints the project's version and exits 0") {
   CHECK(r.output == std::string("dem ") + DEM_PROJECT_VERSION + "\n");
 }
 
+TEST_CASE("issue 10: dem bench --vec3-vs-eigen: the Vec3 and the Eigen pair loops give the same forces") {
+  const Result r = run("bench --vec3-vs-eigen --windows 1 --steps 20");
+  CAPTURE(r.output);
+  REQUIRE(r.status == 0);
+  CHECK(r.output.find("4096 particles") != std::string::npos);
+  // The two instantiations differ only in where the compiler fuses multiply-adds (FMA):
+  // each contact's force then differs by an ulp or so, and a particle sums a few of them, so
+  // the largest difference is some ulps of the largest force (2.2e-14 measured; 1e-12
+  // leaves a factor 50).
+  const double relative = number_after(r.output, "relative ");
+  CHECK(relative >= 0.0);  // -1: not printed
+  CHECK(relative <= 1e-12);
+  CHECK(r.output.find("time ratio, Eigen / Vec3, over the 20 adjacent pairs: median ") != std::string::npos);
+  CHECK(run("bench --vec3-vs-eigen --checksum-cost").status == 2);  // one benchmark at a time
+}
+
 // Run with the build tree's dem and, by the test cli_installed, with the one `cmake
 // --install` put in a temporary prefix: both find their scenes and scripts themselves.
 TEST_CASE("issue 9: dem bench and dem study work from an empty folder and refuse bad input leaving it empty") {

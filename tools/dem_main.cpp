@@ -60,12 +60,13 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--steps", bench.steps_per_window, "Steps per window")
       ->capture_default_str()->check(CLI::Range(1ull, 1000000000ull));
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
-  bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
+  CLI::Option* checksum_cost = bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
                       "Instead: `dem run` of the scene with its full output, with and without checksums, --windows "
                       "runs each, interleaved");
   bench_cmd->add_flag("--vec3-vs-eigen", bench.vec3_vs_eigen,
                       "Instead: the pair-force loop over dem::Vec3 against the same loop over Eigen::Vector3d, "
-                      "20 x --windows interleaved pairs of timings");
+                      "20 x --windows interleaved pairs of timings")
+      ->excludes(checksum_cost);
 
   dem::StudyRequest study;
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");
