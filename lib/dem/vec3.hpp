@@ -7,9 +7,11 @@
 // Eigen"), takes 0.93 to 1.02 times as long over Eigen (median of 200 interleaved pairs of
 // timings, 11 runs), 0.94 to 0.98 on the fastest windows of the 8 runs at lighter load; with
 // -ffp-contract=off, where the two give bitwise the same forces, 1.00 to 1.03. It stays
-// because the engine, the integrators and the readers and writers are written over it and
-// the contact-model layer is rewriting the pair loop now: a switch would touch all of them
-// for no measured gain, and could follow that rewrite at no cost in speed.
+// because the engine, the integrators, the contact laws (their geometry, torques and spring
+// histories, dem/contact/) and the readers and writers are written over it, and the checkpoint
+// and pipe formats store it as three doubles: a switch would touch all of them for no
+// measured gain. Rotation needs no matrices here (spheres: a scalar moment of inertia, no
+// orientation), so Eigen would serve only as another vector type there too.
 #include <cmath>
 
 namespace dem {
