@@ -12,6 +12,7 @@ add_library(dem_lib
   src/run_file_check.cpp
   src/writer_process.cpp
   src/snapshot_file.cpp
+  src/system_snapshot.cpp
   src/xdmf.cpp
   src/breakage_rate.cpp
   src/breakage_ensemble.cpp

@@ -218,6 +218,7 @@ if(NOT DEM_PVPYTHON OR NOT DEM_LMP OR NOT DEM_PYTHON_ASE EQUAL 0)
 endif()
 # The snapshot extras, the XDMF text and the sidecar's files, in-process.
 dem_add_test(test_snapshot_extras test_main.cpp test_snapshot_extras.cpp)
+target_link_libraries(test_snapshot_extras PRIVATE HDF5::HDF5)  # checks the datasets' attributes and filters
 set(DEM_VIZ_DIR ${CMAKE_CURRENT_BINARY_DIR}/visualisation)
 set(DEM_VIZ_ENV "DEM_EXE=$<TARGET_FILE:dem>;DEM_PVPYTHON=${DEM_PVPYTHON};DEM_LMP=${DEM_LMP}")
 # Each ctest run starts from an empty folder: no run file of an earlier run is written over.

@@ -56,18 +56,24 @@ const char* stand_in_element(std::int32_t material) {
 void write_extxyz_frame(std::FILE* out, const Scene& scene, const SnapshotData& s, const std::string& name,
                         bool full) {
   const Box b = box_of(scene, s);
+  const bool rotates = !s.angular_velocity_rad_per_s.empty();
   fmt::print(out, "{}\n", s.position_m.size());
   fmt::print(out,
-             "Lattice=\"{} 0 0 0 {} 0 0 0 {}\" Origin=\"0 0 {}\" Properties=species:S:1:pos:R:3:velocity:R:3{}"
+             "Lattice=\"{} 0 0 0 {} 0 0 0 {}\" Origin=\"0 0 {}\" Properties=species:S:1:pos:R:3:velocity:R:3{}{}"
              ":type:I:1:material:S:1:id:I:1 Time={} pbc=\"T T F\" snapshot={}\n",
              b.x_length, b.y_length, b.z_high - b.z_low, b.z_low,
-             full ? ":diameter:R:1:radius:R:1:kinetic_energy:R:1:bond_count:I:1" : "", s.t_s, name);
+             full ? ":diameter:R:1:radius:R:1:kinetic_energy:R:1:bond_count:I:1" : "",
+             rotates ? ":angular_velocity:R:3" : "", s.t_s, name);
   for (std::size_t k = 0; k < s.position_m.size(); ++k) {
     const Vec3& x = s.position_m[k];
     const Vec3& v = s.velocity_m_per_s[k];
     fmt::print(out, "{} {} {} {} {} {} {}", stand_in_element(s.type[k]), x.x, x.y, x.z, v.x, v.y, v.z);
     if (full)
       fmt::print(out, " {} {} {} {}", s.diameter_m[k], 0.5 * s.diameter_m[k], s.kinetic_energy_j[k], s.bond_count[k]);
+    if (rotates) {
+      const Vec3& w = s.angular_velocity_rad_per_s[k];
+      fmt::print(out, " {} {} {}", w.x, w.y, w.z);
+    }
     fmt::print(out, " {} {} {}\n", s.type[k], scene.materials[static_cast<std::size_t>(s.type[k])].name, k);
   }
 }
@@ -80,13 +86,20 @@ void write_lammps_frame(std::FILE* out, const Scene& scene, const SnapshotData& 
   fmt::print(out, "ITEM: TIME\n{}\nITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{}\n", s.t_s, std::stoull(name),
              s.position_m.size());
   fmt::print(out, "ITEM: BOX BOUNDS pp pp ff\n0 {}\n0 {}\n{} {}\n", b.x_length, b.y_length, b.z_low, b.z_high);
-  fmt::print(out, "ITEM: ATOMS id type x y z vx vy vz{}\n", full ? " radius diameter kinetic_energy bond_count" : "");
+  const bool rotates = !s.angular_velocity_rad_per_s.empty();
+  // omegax omegay omegaz: LAMMPS' names for the angular velocity (atom style sphere).
+  fmt::print(out, "ITEM: ATOMS id type x y z vx vy vz{}{}\n", full ? " radius diameter kinetic_energy bond_count" : "",
+             rotates ? " omegax omegay omegaz" : "");
   for (std::size_t k = 0; k < s.position_m.size(); ++k) {
     const Vec3& x = s.position_m[k];
     const Vec3& v = s.velocity_m_per_s[k];
     fmt::print(out, "{} {} {} {} {} {} {} {}", k + 1, s.type[k] + 1, x.x, x.y, x.z, v.x, v.y, v.z);
     if (full)
       fmt::print(out, " {} {} {} {}", 0.5 * s.diameter_m[k], s.diameter_m[k], s.kinetic_energy_j[k], s.bond_count[k]);
+    if (rotates) {
+      const Vec3& w = s.angular_velocity_rad_per_s[k];
+      fmt::print(out, " {} {} {}", w.x, w.y, w.z);
+    }
     fmt::print(out, "\n");
   }
 }

@@ -24,6 +24,7 @@
 #include "dem/integrators/run_loop.hpp"
 #include "dem/io/run_file_check.hpp"
 #include "dem/io/run_writer.hpp"
+#include "dem/io/system_snapshot.hpp"
 #include "dem/io/writer_process.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/observables.hpp"
@@ -61,32 +62,10 @@ RunMetadata metadata_of(const Scene& scene, const System& system, const Integrat
   return m;
 }
 
-// Particle data in id order (the engine may hold them in another order), with what a
-// viewer colours by (docs/output.md, "/snapshots").
+// Particle data in id order, with what a viewer colours by (docs/output.md, "/snapshots").
 void write_snapshot(WriterProcess& writer, const System& system) {
-  const ParticleArrays& p = system.particles();
-  std::vector<Vec3> x(p.size()), v(p.size());
-  std::vector<std::int32_t> type(p.size()), bond_count(p.size(), 0);
-  std::vector<double> diameter(p.size()), kinetic_energy(p.size());
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    x[p.id[i]] = p.position[i];
-    v[p.id[i]] = p.velocity[i];
-    type[p.id[i]] = static_cast<std::int32_t>(p.material[i]);
-    diameter[p.id[i]] = 2.0 * p.radius[i];
-    // NaN for a prescribed particle (infinite mass): its energy is not defined, and NaN is
-    // what a viewer leaves out of a colour range (inf would stretch it).
-    kinetic_energy[p.id[i]] = p.inverse_mass[i] > 0.0 ? 0.5 * norm_squared(p.velocity[i]) / p.inverse_mass[i]
-                                                      : std::numeric_limits<double>::quiet_NaN();
-  }
-  std::vector<std::array<std::uint32_t, 2>> bonds;
-  if (const graph::BondNetwork* network = system.bonds()) {
-    for (const auto& b : network->current_bonds()) {  // sorted, i < j
-      bonds.push_back({b.i, b.j});
-      ++bond_count[b.i];
-      ++bond_count[b.j];
-    }
-  }
-  writer.write_snapshot(system.time(), x, v, type, {diameter, kinetic_energy, bond_count, bonds});
+  const SnapshotData s = snapshot_of(system);
+  writer.write_snapshot(s.t_s, s.position_m, s.velocity_m_per_s, s.type, extras_of(s));
 }
 
 // SIGINT / SIGTERM: the first one asks the run loop to stop at its next sample with a
@@ -288,9 +267,9 @@ int run_command(const RunRequest& request) {
   }
   try {
     if (resume_point)
-      writer->resume(output_path, sample_columns(), *resume_point);
+      writer->resume(output_path, sample_columns(system->rotates()), *resume_point);
     else
-      writer->create(output_path, metadata_of(scene, *system, *integrator), sample_columns());
+      writer->create(output_path, metadata_of(scene, *system, *integrator), sample_columns(system->rotates()));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "dem: cannot write the output: %s\n", e.what());
     return 1;

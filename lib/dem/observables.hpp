@@ -1,6 +1,7 @@
 #pragma once
 // What a run records at each sample (the /series columns of the output file).
 #include <cstddef>
+#include <optional>
 #include <vector>
 
 #include "dem/io/run_writer.hpp"
@@ -23,10 +24,14 @@ struct Sample {
   double mechanical_energy_j = 0.0;          // System::mechanical_energy()
   double wall_work_j = 0.0;                  // work done by the moving wall since t = 0
   double dissipated_energy_j = 0.0;          // wall work - (E(t) - E(0))
+  // sum of I w^2 / 2 over the particles of finite mass; only when the system rotates
+  // (System::rotates()), so that a frictionless run's /series is what it was.
+  std::optional<double> rotational_kinetic_energy_j;
 };
 
-// The columns, in the order of Sample::values().
-std::vector<SeriesColumn> sample_columns();
+// The columns, in the order of sample_values(): rotational_kinetic_energy last, and only
+// for a system that rotates.
+std::vector<SeriesColumn> sample_columns(bool rotates);
 std::vector<double> sample_values(const Sample& s);
 
 Sample measure(const System& system);

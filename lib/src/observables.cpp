@@ -35,8 +35,8 @@ struct DisjointSets {
 
 }  // namespace
 
-std::vector<SeriesColumn> sample_columns() {
-  return {
+std::vector<SeriesColumn> sample_columns(bool rotates) {
+  std::vector<SeriesColumn> columns = {
       {"t", "s", "simulated time"},
       {"t_star", "1", "t / T, T = 1 / vibration frequency"},
       {"com_z_over_d", "1", "mean z of all particles / d"},
@@ -52,10 +52,14 @@ std::vector<SeriesColumn> sample_columns() {
       {"wall_work", "J", "work done on the particles by the moving bottom wall since t = 0"},
       {"dissipated_energy", "J", "wall_work - (mechanical_energy - mechanical_energy at t = 0)"},
   };
+  if (rotates)
+    columns.push_back({"rotational_kinetic_energy", "J",
+                       "rotational kinetic energy of all particles, sum of I w^2 / 2 (included in mechanical_energy)"});
+  return columns;
 }
 
 std::vector<double> sample_values(const Sample& s) {
-  return {s.t_s,
+  std::vector<double> values = {s.t_s,
           s.t_star,
           s.com_z_over_d,
           s.wall_z_m,
@@ -69,6 +73,8 @@ std::vector<double> sample_values(const Sample& s) {
           s.mechanical_energy_j,
           s.wall_work_j,
           s.dissipated_energy_j};
+  if (s.rotational_kinetic_energy_j) values.push_back(*s.rotational_kinetic_energy_j);
+  return values;
 }
 
 double energy_ratio(const Scene& scene) {
@@ -126,6 +132,13 @@ Sample measure(const System& system) {
   s.mechanical_energy_j = system.mechanical_energy();
   s.wall_work_j = system.wall_work();
   s.dissipated_energy_j = s.wall_work_j - (s.mechanical_energy_j - system.initial_mechanical_energy());
+  if (p.rotates()) {
+    double rotational = 0.0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (p.inverse_mass[i] > 0.0)  // as System::mechanical_energy: a prescribed particle has no finite energy
+        rotational += 0.5 * norm_squared(p.angular_velocity[i]) / p.inverse_moment_of_inertia[i];
+    s.rotational_kinetic_energy_j = rotational;
+  }
 
   const auto* bonds = system.bonds();
   const Material* cohesive = scene.cohesive_material();

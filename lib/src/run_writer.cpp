@@ -520,6 +520,10 @@ void check_snapshot_extras(const SnapshotExtras& e, std::size_t n) {
                                 " diameters, kinetic energies and bond counts, got " +
                                 std::to_string(e.diameter_m.size()) + ", " + std::to_string(e.kinetic_energy_j.size()) +
                                 ", " + std::to_string(e.bond_count.size()));
+  if (!e.angular_velocity_rad_per_s.empty() && e.angular_velocity_rad_per_s.size() != n)
+    throw std::invalid_argument("RunWriter: write_snapshot needs " + std::to_string(n) +
+                                " angular velocities or none, got " +
+                                std::to_string(e.angular_velocity_rad_per_s.size()));
   for (const auto& [i, j] : e.bonds)
     if (i >= n || j >= n)
       throw std::invalid_argument("RunWriter: write_snapshot: bond (" + std::to_string(i) + ", " + std::to_string(j) +
@@ -543,6 +547,13 @@ void write_snapshot_extras(hid_t group, const SnapshotExtras& e, std::size_t n, 
   const std::array<hsize_t, 2> dims_bonds = {e.bonds.size(), 2};
   write_fixed(group, "bonds", H5T_STD_U32LE, H5T_NATIVE_UINT32, dims_bonds, e.bonds.data(), "1",
               "the JKR bonds at the snapshot: particle id pairs (i, j), i < j", path, where, checksums);
+  if (!e.angular_velocity_rad_per_s.empty()) {  // a rotating system only (docs/output.md)
+    static_assert(sizeof(Vec3) == 3 * sizeof(double) && std::is_standard_layout_v<Vec3>);
+    const std::array<hsize_t, 2> dims3 = {n, 3};
+    write_fixed(group, "angular_velocity", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, dims3,
+                e.angular_velocity_rad_per_s.data(), "rad/s", "particle angular velocities (x, y, z) in id order",
+                path, where, checksums);
+  }
 }
 
 }  // namespace
@@ -885,7 +896,8 @@ void RunWriter::write_snapshot_with(double t_s, std::span<const Vec3> position_m
   }
   if (extras) check_snapshot_extras(*extras, n);
   const std::uint64_t extra_bytes = extras ? n * (2 * sizeof(double) + 2 * sizeof(std::int32_t)) +
-                                                 extras->bonds.size() * 2 * sizeof(std::uint32_t)
+                                                 extras->bonds.size() * 2 * sizeof(std::uint32_t) +
+                                                 extras->angular_velocity_rad_per_s.size() * sizeof(Vec3)
                                            : 0;
   w.require_space(w.pending_bytes() + n * (6 * sizeof(double) + sizeof(std::int32_t)) + extra_bytes + 65536,
                   "a snapshot");

@@ -156,6 +156,7 @@ SnapshotIndex SnapshotFile::index(std::uint64_t limit) const {
       if (dims.size() != 2 || dims[1] != 2) f.fail(where + "bonds should be M x 2 values");
       entry.bond_rows = dims[0];
     }
+    entry.angular_velocity = f.has(snapshot.get(), "angular_velocity");
     index.entries.push_back(std::move(entry));
   }
   return index;
@@ -178,6 +179,8 @@ SnapshotData SnapshotFile::read(const SnapshotEntry& entry) const {
     f.read_into(group.get(), "bond_count", H5T_NATIVE_INT32, n, 0, where, d.bond_count);
     f.read_into(group.get(), "bonds", H5T_NATIVE_UINT32, entry.bond_rows, 2, where, d.bonds);
   }
+  if (entry.angular_velocity)
+    f.read_into(group.get(), "angular_velocity", H5T_NATIVE_DOUBLE, n, 3, where, d.angular_velocity_rad_per_s);
   return d;
 }
 

@@ -332,10 +332,11 @@ bool read_message(int fd, std::uint32_t& type, std::vector<std::uint8_t>& payloa
           const auto kinetic_energy = in.get_array<double>();
           const auto bond_count = in.get_array<std::int32_t>();
           const auto bonds = in.get_array<std::array<std::uint32_t, 2>>();
-          writer->write_snapshot(t, x, v, material, {diameter, kinetic_energy, bond_count, bonds});
+          const auto angular_velocity = in.get_array<Vec3>();  // empty unless the system rotates
+          writer->write_snapshot(t, x, v, material, {diameter, kinetic_energy, bond_count, bonds, angular_velocity});
           char name[32];
           std::snprintf(name, sizeof name, "%06zu", sidecar->snapshot_count());  // RunWriter's naming
-          sidecar->add({name, t, true, bonds.size()});
+          sidecar->add({name, t, true, bonds.size(), !angular_velocity.empty()});
           break;
         }
         case msg::attribute: {
@@ -565,6 +566,7 @@ void WriterProcess::write_snapshot(double t_s, std::span<const Vec3> position_m,
   out.put_array(extras.kinetic_energy_j);
   out.put_array(extras.bond_count);
   out.put_array(extras.bonds);
+  out.put_array(extras.angular_velocity_rad_per_s);
   send(out.take());
 }
 

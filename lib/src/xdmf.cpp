@@ -73,6 +73,9 @@ std::string step_text(const std::string& file, std::uint64_t n, const SnapshotEn
     attributes += attribute("kinetic_energy", "Scalar", data_item(nn, "Float", 8, at + "kinetic_energy"));
     attributes += attribute("bond_count", "Scalar", data_item(nn, "Int", 4, at + "bond_count"));
   }
+  if (s.angular_velocity)
+    attributes +=
+        attribute("angular_velocity", "Vector", data_item(nn + " 3", "Float", 8, at + "angular_velocity"));
   text += geometry + attributes;
   text += "      </Grid>\n";
   if (s.full) {

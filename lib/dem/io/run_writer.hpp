@@ -68,11 +68,14 @@ struct ResumePoint {
 
 // The per-particle data of a snapshot beyond the state (docs/output.md, "/snapshots"): what
 // a viewer colours by. Rows in id order, N each; `bonds` holds the M bonded pairs (i < j).
+// `angular_velocity_rad_per_s` is given (N rows) only for a system that rotates
+// (System::rotates()); left empty, the snapshot has no angular_velocity dataset.
 struct SnapshotExtras {
   std::span<const double> diameter_m;
   std::span<const double> kinetic_energy_j;
   std::span<const std::int32_t> bond_count;
   std::span<const std::array<std::uint32_t, 2>> bonds;
+  std::span<const Vec3> angular_velocity_rad_per_s{};
 };
 
 // How the writer writes, not what: the file's content is the same either way.
@@ -132,8 +135,9 @@ class RunWriter {
   void write_snapshot(double t_s, std::span<const Vec3> position_m,
                       std::span<const Vec3> velocity_m_per_s, std::span<const std::int32_t> type);
   // The same plus id (0 .. N-1, the XDMF sidecar's vertex list), diameter, kinetic_energy,
-  // bond_count (N each) and bonds (M x 2); what `dem run` writes. A bond naming a particle
-  // >= N is refused (std::invalid_argument).
+  // bond_count (N each), bonds (M x 2) and, when given, angular_velocity (N x 3); what
+  // `dem run` writes. A bond naming a particle >= N, or an angular velocity that is neither
+  // empty nor N rows, is refused (std::invalid_argument).
   void write_snapshot(double t_s, std::span<const Vec3> position_m, std::span<const Vec3> velocity_m_per_s,
                       std::span<const std::int32_t> type, const SnapshotExtras& extras);
   // Extra root attribute (double); replaces one of the same name. The layout's own root

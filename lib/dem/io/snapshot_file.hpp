@@ -25,6 +25,7 @@ struct SnapshotEntry {
   double t_s = 0.0;          // its attribute t
   bool full = false;         // has id, diameter, kinetic_energy, bond_count, bonds (dem run since issue 9)
   std::uint64_t bond_rows = 0;  // M, the rows of bonds (0 if not full)
+  bool angular_velocity = false;  // has angular_velocity (N x 3): a run whose particles rotate
 };
 
 struct SnapshotIndex {
@@ -40,6 +41,7 @@ struct SnapshotData {
   std::vector<double> diameter_m, kinetic_energy_j;
   std::vector<std::int32_t> bond_count;
   std::vector<std::array<std::uint32_t, 2>> bonds;
+  std::vector<Vec3> angular_velocity_rad_per_s;  // empty unless the entry has angular_velocity
 };
 
 class SnapshotFile {

@@ -3,8 +3,8 @@
 // points ParaView (or any XDMF reader) at the snapshot datasets of the run file, so that
 // no data is copied. One temporal collection, one step per snapshot; per step a Polyvertex
 // grid of the particles (geometry: position; attributes velocity, type, diameter,
-// kinetic_energy, bond_count) and a Polyline grid of the JKR bonds on the same points and
-// with the same attributes.
+// kinetic_energy, bond_count, and angular_velocity for a rotating run) and a Polyline grid
+// of the JKR bonds on the same points and with the same attributes.
 #include <string>
 
 #include "dem/io/snapshot_file.hpp"
