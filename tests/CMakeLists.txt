@@ -158,14 +158,18 @@ if(NOT DEM_SANITIZE)
   set_tests_properties(python_reader_run python_reader_run_phi PROPERTIES FIXTURES_SETUP python_reader)
   # Every dataset and attribute through dem_h5 against h5py, the nearest snapshot, bonds_at()
   # against a replay of the events and /series/bond_count. No __pycache__ in the source tree.
+  # The two runs are frictionless (no angular_velocity anywhere, /series as before rotation);
+  # --rotating: test_snapshot_extras' rotating run (below, fixture viz_rotating).
   add_test(NAME python_reader_check
-           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_python_reader.py ${DEM_PYTHON_RUN} ${DEM_PYTHON_RUN_PHI})
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_python_reader.py
+                   --rotating ${CMAKE_CURRENT_BINARY_DIR}/visualisation/rotating.h5 ${DEM_PYTHON_RUN} ${DEM_PYTHON_RUN_PHI})
   # Every script of examples/ on the run, its output checked (PNG size read back).
   add_test(NAME python_examples_check
            COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_examples.py ${DEM_PYTHON_RUN}
                    ${CMAKE_CURRENT_BINARY_DIR}/python_examples)
   set_tests_properties(python_reader_check python_examples_check PROPERTIES FIXTURES_REQUIRED python_reader
                        ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+  set_tests_properties(python_reader_check PROPERTIES FIXTURES_REQUIRED "python_reader;viz_rotating")
 endif()
 
 # --- issue 9: the command line (dem run / bench / study), batch log, --version, install ---
@@ -254,6 +258,19 @@ foreach(check extxyz lammps xdmf bad-input)
   list(APPEND DEM_VIZ_PAPER_TESTS viz_export_${check})
 endforeach()
 set_tests_properties(viz_xdmf_paraview ${DEM_VIZ_PAPER_TESTS} PROPERTIES FIXTURES_REQUIRED viz_paper)
+# A rotating run (jkr_head_on.toml with friction added in code: the scene file cannot ask for
+# friction yet), written by test_snapshot_extras through the writer process and left in the
+# folder: ase reads its angular_velocity column, the LAMMPS dump's omegax omegay omegaz equal
+# the file's, and the Python reader exposes angular_velocity and rotational_kinetic_energy.
+set_tests_properties(test_snapshot_extras PROPERTIES
+                     ENVIRONMENT "DEM_EXE=$<TARGET_FILE:dem>;DEM_SOURCE_DIR=${PROJECT_SOURCE_DIR};DEM_ROTATING_RUN=${DEM_VIZ_DIR}/rotating.h5"
+                     FIXTURES_SETUP viz_rotating FIXTURES_REQUIRED viz_folder)
+foreach(check extxyz lammps)
+  add_test(NAME viz_export_rotating_${check}
+           COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_visualisation.py ${check} ${DEM_VIZ_DIR}/rotating.h5
+                   ${DEM_VIZ_DIR}/export_rotating_${check})
+  set_tests_properties(viz_export_rotating_${check} PROPERTIES ENVIRONMENT "${DEM_VIZ_ENV}" FIXTURES_REQUIRED viz_rotating)
+endforeach()
 # A run killed with kill -9 after 8 snapshots: its sidecar opens with the snapshots flushed;
 # resumed, with all 41. Release only (31 s under the sanitizers, which keep their time for
 # the writer's resume path in test_restart; the sidecar's text is in test_snapshot_extras).

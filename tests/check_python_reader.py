@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Check python/dem_h5 against h5py's raw reading of dem run files.
 
-    check_python_reader.py RUN.h5 [RUN.h5 ...]
+    check_python_reader.py [--rotating ROTATING.h5] RUN.h5 [RUN.h5 ...]
 
 For each file (a run with snapshots, from tests/CMakeLists.txt):
 - every dataset in the file, found by walking it with h5py, must be readable through the
@@ -15,6 +15,8 @@ For each file (a run with snapshots, from tests/CMakeLists.txt):
   equals the bonds the engine saved there; bond_graph(t)'s largest component / N0 equals
   /series/cluster_fraction_bonds at every sample; if the snapshots hold the engine's
   `bonds` and per-particle `bond_count`, they equal the replay at the snapshot's time;
+- the runs are frictionless: no angular_velocity anywhere, /series as before rotation;
+  --rotating names a rotating run: its angular_velocity and rotational_kinetic_energy;
 - a missing file, a non-HDF5 file and an HDF5 file that is not a dem run raise exceptions
   naming the file; the context manager closes the file.
 All comparisons are exact: the package must return the stored numbers, not recomputed ones.
@@ -289,9 +291,50 @@ def check_errors():
                 check(path in str(exc) and words in str(exc) and exc.path == path, f"{path}: message {exc}")
 
 
+# The /series columns of a frictionless run, in the order written: those of the files
+# written before rotation existed (docs/output.md).
+FRICTIONLESS_SERIES = ["t", "t_star", "com_z_over_d", "wall_z", "cluster_fraction_bonds",
+                       "cluster_fraction_contacts", "ke_agglomerate_over_surface", "bond_count",
+                       "kinetic_energy", "granular_temperature", "contacts", "mechanical_energy",
+                       "wall_work", "dissipated_energy"]
+
+
+def check_frictionless(f, name):
+    """The paper's scene has no friction: no angular_velocity anywhere, the /series of before."""
+    named = []
+    f.visit(lambda path: named.append(path) if path.rsplit("/", 1)[-1] in
+            ("angular_velocity", "rotational_kinetic_energy") else None)
+    check(not named, f"{name}: a frictionless run holds {named}")
+    check(sorted(f["series"].keys()) == sorted(FRICTIONLESS_SERIES),
+          f"{name}: /series has {sorted(f['series'].keys())}, expected {sorted(FRICTIONLESS_SERIES)}")
+
+
+def check_rotating(path):
+    """A rotating run (written by test_snapshot_extras): the angular velocities and the
+    rotational energy through the package, equal to h5py's reading, with their units."""
+    name = os.path.basename(path)
+    with h5py.File(path, "r") as f, dem_h5.open_run(path) as run:
+        snap = run.snapshot(index=0)
+        raw = f["snapshots/000000/angular_velocity"]
+        check("angular_velocity" in snap, f"{name}: snapshot 0 has no angular_velocity")
+        check(np.array_equal(snap.angular_velocity, raw[:]) and snap.angular_velocity.shape == (run.n_particles, 3),
+              f"{name}: angular_velocity differs from the file's")
+        check(snap.units["angular_velocity"] == "rad/s", f"{name}: angular_velocity units {snap.units}")
+        series = run.series()
+        check("rotational_kinetic_energy" in series.columns, f"{name}: no series column rotational_kinetic_energy")
+        check(np.array_equal(series["rotational_kinetic_energy"].to_numpy(), f["series/rotational_kinetic_energy"][:]),
+              f"{name}: rotational_kinetic_energy differs from the file's")
+        check(series.attrs["units"]["rotational_kinetic_energy"] == "J", f"{name}: rotational_kinetic_energy units")
+        check(float(series["rotational_kinetic_energy"].iloc[0]) > 0, f"{name}: no rotational energy")
+        print(f"{name}: angular_velocity {snap.angular_velocity.shape} (rad/s, max |w| = "
+              f"{np.abs(snap.angular_velocity).max():.6g}) and rotational_kinetic_energy = "
+              f"{float(series['rotational_kinetic_energy'].iloc[0]):.6g} J read through dem_h5")
+
+
 def check_file(path):
     name = os.path.basename(path)
     with h5py.File(path, "r") as f, dem_h5.open_run(path) as run:
+        check_frictionless(f, name)
         check_root(run, f, name)
         n_datasets = check_datasets(run, f, name)
         check_nearest_snapshot(run, f, name)
@@ -311,7 +354,11 @@ def main():
     if len(sys.argv) < 2:
         sys.stderr.write(__doc__)
         return 2
-    for path in sys.argv[1:]:
+    paths = sys.argv[1:]
+    if paths[0] == "--rotating":
+        check_rotating(paths[1])
+        paths = paths[2:]
+    for path in paths:
         check_file(path)
     check_errors()
     for message in failures:

@@ -66,6 +66,12 @@ def check_extxyz(h5, out):
                                 ("bond_count", "bond_count"), ("type", "type")]:
             if not np.array_equal(atoms.arrays[column], s[dataset]):
                 fail(f"{xyz}: frame {name}: column {column} differs from {name}/{dataset}")
+        # A rotating run's angular velocities (rad/s), exact; a frictionless run has no column.
+        if "angular_velocity" in s:
+            if not np.array_equal(atoms.arrays.get("angular_velocity"), s["angular_velocity"]):
+                fail(f"{xyz}: frame {name}: column angular_velocity differs from {name}/angular_velocity")
+        elif "angular_velocity" in atoms.arrays:
+            fail(f"{xyz}: frame {name}: a column angular_velocity, but the snapshot has none")
         if atoms.info["Time"] != t:
             fail(f"{xyz}: frame {name}: Time={atoms.info['Time']!r}, the snapshot's t = {t!r}")
         if list(atoms.pbc) != [True, True, False]:
@@ -74,8 +80,9 @@ def check_extxyz(h5, out):
         domain = tomllib.loads(scene)["domain"]
         if lengths[0] != domain["x_length"] or lengths[1] != domain["y_length"]:
             fail(f"{xyz}: Lattice {lengths[:2]} is not the scene's domain.x_length, domain.y_length")
+    spin = ", angular_velocity" if "angular_velocity" in snaps[0][2] else ""
     print(f"check_visualisation: ase reads {len(frames)} frames of {len(frames[0])} particles from {xyz}: "
-          "positions, velocity, diameter, bond_count, type and Time equal to the file's")
+          f"positions, velocity, diameter, bond_count, type{spin} and Time equal to the file's")
 
 
 def check_lammps(h5, out):
@@ -87,9 +94,11 @@ def check_lammps(h5, out):
     for name, t, s in snaps:
         step = int(name)
         x = s["position"]
+        spin = "angular_velocity" in s
         back = os.path.join(out, f"back_{name}.dump")
         with open(dump) as d:
-            box = d.read().split(f"ITEM: TIMESTEP\n{step}\n", 1)[1].split("ITEM: BOX BOUNDS pp pp ff\n", 1)[1]
+            frame = d.read().split(f"ITEM: TIMESTEP\n{step}\n", 1)[1]
+        box = frame.split("ITEM: BOX BOUNDS pp pp ff\n", 1)[1]
         bounds = [line.split() for line in box.splitlines()[:3]]
         # A box of the dump's own bounds, then the atoms of the dump's frame `step` read into it.
         script = "\n".join([
@@ -114,11 +123,21 @@ def check_lammps(h5, out):
         inside = ((x[:, :2] >= 0) & (x[:, :2] < lengths)).all(axis=1)
         if not np.array_equal(rows[inside, 2:5], x[inside]) or not np.array_equal(rows[:, 5:8], s["velocity"]):
             fail(f"LAMMPS step {step}: positions or velocities differ from {name}")
+        if spin:
+            # omegax omegay omegaz: LAMMPS' names for the angular velocity (atom style sphere).
+            # LAMMPS 29 Sep 2021's read_dump does not read them: compared as the dump's text.
+            atoms = frame.split("ITEM: ATOMS ", 1)[1].splitlines()
+            names = atoms[0].split()
+            table = np.array([[float(v) for v in line.split()] for line in atoms[1:1 + len(x)]])
+            if names[-3:] != ["omegax", "omegay", "omegaz"] or \
+                    not np.array_equal(table[:, names.index("omegax"):], s["angular_velocity"]):
+                fail(f"{dump}: step {step}: omegax omegay omegaz differ from {name}/angular_velocity")
         wrapped = np.mod(x[~inside, :2], lengths)
         if not np.allclose(rows[~inside, 2:4], wrapped, rtol=0, atol=np.spacing(lengths.max())):
             fail(f"LAMMPS step {step}: remapped positions differ from {name}")
-        print(f"check_visualisation: LAMMPS read_dump of step {step} (t = {t:.6g} s): {len(x)} atoms, positions "
-              f"and velocities equal to the file's ({(~inside).sum()} remapped into the box)")
+        print(f"check_visualisation: LAMMPS read_dump of step {step} (t = {t:.6g} s): {len(x)} atoms, positions, "
+              f"velocities{' and (as text) omegax omegay omegaz' if spin else ''} equal to the file's "
+              f"({(~inside).sum()} remapped into the box)")
 
 
 def check_xdmf_elsewhere(h5, out):
