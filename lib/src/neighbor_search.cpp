@@ -25,6 +25,27 @@ int cell_index_along(double coordinate, double origin, double cell_size, int cel
 
 }  // namespace
 
+NeighborGridShape NeighborSearch::grid_shape(double x_length_m, double y_length_m, double largest_range_m,
+                                             double skin_m, double z_span_m) {
+  NeighborGridShape g;
+  g.cell_m = largest_range_m + skin_m;
+  g.min_length_m = NeighborGridShape::kMinCellsAcross * g.cell_m;
+  g.cells_x = std::floor(x_length_m / g.cell_m);
+  g.cells_y = std::floor(y_length_m / g.cell_m);
+  g.cells_z = std::floor(z_span_m / g.cell_m) + 1.0;
+  using Problem = NeighborGridShape::Problem;
+  if (x_length_m < g.min_length_m) {
+    g.problem = Problem::x_too_narrow;
+  } else if (y_length_m < g.min_length_m) {
+    g.problem = Problem::y_too_narrow;
+  } else if (g.cells_x * g.cells_y > NeighborGridShape::kMaxCells) {
+    g.problem = Problem::too_many_cells_across;
+  } else if (g.cells_x * g.cells_y * g.cells_z > NeighborGridShape::kMaxCells) {
+    g.problem = Problem::too_many_cells;
+  }
+  return g;
+}
+
 NeighborSearch::NeighborSearch(NeighborSearchConfig config)
     : config_(std::move(config)), images_(config_.x_length_m, config_.y_length_m) {
   double largest_range = 0.0;
@@ -33,10 +54,12 @@ NeighborSearch::NeighborSearch(NeighborSearchConfig config)
     const double reach = range + config_.skin_m;
     class_reach_squared_.push_back(reach * reach);
   }
+  largest_range_m_ = largest_range;
   cell_min_size_m_ = largest_range + config_.skin_m;
   half_skin_squared_ = 0.25 * config_.skin_m * config_.skin_m;
-  if (!(cell_min_size_m_ > 0.0) || config_.x_length_m < 3.0 * cell_min_size_m_ ||
-      config_.y_length_m < 3.0 * cell_min_size_m_) {
+  const NeighborGridShape shape = grid_shape(config_.x_length_m, config_.y_length_m, largest_range, config_.skin_m, 0.0);
+  if (!(cell_min_size_m_ > 0.0) || shape.problem == NeighborGridShape::Problem::x_too_narrow ||
+      shape.problem == NeighborGridShape::Problem::y_too_narrow) {
     throw std::invalid_argument("neighbour grid: the periodic box must be at least 3 interaction ranges (" +
                                 std::to_string(cell_min_size_m_) + " m each) wide in x and y");
   }
@@ -78,8 +101,9 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
     if (i == 0 || x.z < z_min) z_min = x.z;
     if (i == 0 || x.z > z_max) z_max = x.z;
   }
-  const int ncx = static_cast<int>(lx / cell_min_size_m_);
-  const int ncy = static_cast<int>(ly / cell_min_size_m_);
+  const NeighborGridShape shape = grid_shape(lx, ly, largest_range_m_, config_.skin_m, z_max - z_min);
+  const int ncx = static_cast<int>(shape.cells_x);
+  const int ncy = static_cast<int>(shape.cells_y);
   // Cells in z cover the particles' slab; above a cap (8 cells per particle, in the whole
   // grid) the last layer absorbs the rest: still correct (pairs are tested by distance), only
   // slower, and a particle far above the bed cannot make the grid huge.

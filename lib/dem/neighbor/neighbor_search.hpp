@@ -27,8 +27,36 @@ struct NeighborSearchConfig {
   std::vector<double> class_range_m;  // interaction range of each class (without skin)
 };
 
+// The cell grid a box gets (NeighborSearch::grid_shape): cells at least (largest interaction
+// range + skin) wide, so many across the periodic x and y lengths as fit, and in z as many as
+// the particles' span needs. The stencil needs at least kMinCellsAcross cells across each
+// periodic direction; the scene reader allows at most kMaxCells cells at t = 0 (the grid is
+// dense: its memory is that of the cells).
+struct NeighborGridShape {
+  enum class Problem {
+    none,
+    x_too_narrow,           // x_length < min_length_m
+    y_too_narrow,           // y_length < min_length_m
+    too_many_cells_across,  // cells_x * cells_y > kMaxCells
+    too_many_cells,         // cells_x * cells_y * cells_z > kMaxCells
+  };
+  static constexpr double kMinCellsAcross = 3.0;
+  static constexpr double kMaxCells = 1e8;
+  double cell_m = 0.0;        // the smallest cell edge: largest range + skin
+  double min_length_m = 0.0;  // kMinCellsAcross * cell_m: the narrowest periodic length
+  double cells_x = 0.0;       // floor(x_length / cell_m)
+  double cells_y = 0.0;       // floor(y_length / cell_m)
+  double cells_z = 0.0;       // floor(z_span / cell_m) + 1
+  Problem problem = Problem::none;  // the first of the problems, in the order listed
+};
+
 class NeighborSearch {
  public:
+  // The grid for a box of x_length by y_length with particles spanning z_span in z. The
+  // constructor refuses a box too narrow for it; the scene reader also bounds its cells.
+  static NeighborGridShape grid_shape(double x_length_m, double y_length_m, double largest_range_m,
+                                      double skin_m, double z_span_m);
+
   NeighborSearch() = default;  // unconfigured; assign a configured one before use
   explicit NeighborSearch(NeighborSearchConfig config);
 
@@ -57,6 +85,7 @@ class NeighborSearch {
   NeighborSearchConfig config_;
   PeriodicImages images_;
   std::vector<double> class_reach_squared_;  // (range + skin)^2
+  double largest_range_m_ = 0.0;
   double cell_min_size_m_ = 0.0;
   double half_skin_squared_ = 0.0;
   std::vector<Vec3> position_at_build_;
