@@ -66,7 +66,7 @@ std::vector<double> head_on_speeds() {
 Scene head_on_jkr(double speed, JkrDamping damping) {
   Scene s = base_scene(1e-3, damping);
   const double c = 5e-4, half = 0.5 * (kDiameter + 1e-9);
-  s.particles = {{{c - half, c, c}, {0.5 * speed, 0, 0}, 0, false}, {{c + half, c, c}, {-0.5 * speed, 0, 0}, 0, false}};
+  s.particles = {{{c - half, c, c}, {0.5 * speed, 0, 0}, 0, false, kDiameter, {}}, {{c + half, c, c}, {-0.5 * speed, 0, 0}, 0, false, kDiameter, {}}};
   s.end_time_s = head_on_end_time(speed);
   return s;
 }
@@ -81,7 +81,7 @@ double head_on_end_time(double speed) {
 Scene pulled_dimer(double speed) {
   Scene s = base_scene(1e-3, JkrDamping::none);
   const double c = 5e-4;
-  s.particles = {{{c - kRadius, c, c}, {-0.5 * speed, 0, 0}, 0, true}, {{c + kRadius, c, c}, {0.5 * speed, 0, 0}, 0, true}};
+  s.particles = {{{c - kRadius, c, c}, {-0.5 * speed, 0, 0}, 0, true, kDiameter, {}}, {{c + kRadius, c, c}, {0.5 * speed, 0, 0}, 0, true, kDiameter, {}}};
   s.end_time_s = 2e-9 / speed;
   return s;
 }
@@ -89,7 +89,8 @@ Scene pulled_dimer(double speed) {
 Scene chain_on_wall() {
   Scene s = base_scene(1e-3, JkrDamping::tsuji);
   s.gravity_m_per_s2 = 9.81;
-  s.bottom_wall = BottomWallSettings{1540.9512};
+  s.bottom_wall = BottomWallSettings{};
+  s.bottom_wall->stiffness_n_per_m = 1540.9512;
   VibrationSettings vib;
   vib.frequency_hz = 100.0;
   vib.amplitude_m = 6.5623e-4;  // phi = 17
@@ -97,7 +98,7 @@ Scene chain_on_wall() {
   s.vibration = vib;
   const double c = 5e-4;
   for (int k = 0; k < 5; ++k)
-    s.particles.push_back({{c, c, kRadius + 0.2 * kDiameter + k * kDiameter}, {}, 0, false});
+    s.particles.push_back({{c, c, kRadius + 0.2 * kDiameter + k * kDiameter}, {}, 0, false, kDiameter, {}});
   s.end_time_s = kChainEndTime;
   return s;
 }
