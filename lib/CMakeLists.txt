@@ -4,7 +4,19 @@ add_library(dem_lib
   src/observables.cpp
   src/pair_models.cpp
   src/scene.cpp
-  src/scene_loader.cpp
+  src/scene/scene_loader.cpp
+  src/scene/text_check.cpp
+  src/scene/document.cpp
+  src/scene/overrides.cpp
+  src/scene/resolved_text.cpp
+  src/scene/domain.cpp
+  src/scene/materials.cpp
+  src/scene/contact.cpp
+  src/scene/walls.cpp
+  src/scene/particles.cpp
+  src/scene/lattice.cpp
+  src/scene/particle_import.cpp
+  src/scene/run_control.cpp
   src/run_writer.cpp
   src/run_file_check.cpp
   src/writer_process.cpp

@@ -89,16 +89,23 @@ void select_nearest_agglomerate(Scene& scene) {
   if (!scene.agglomerate_nearest) return;
   const Scene::NearestAgglomerate& sel = *scene.agglomerate_nearest;
   const Vec3 centre = scene.particles.at(sel.centre_id).position_m;
+  // A particle that changes material takes the new material's diameter; polydisperse
+  // materials have the same distribution here (the scene reader requires it), so a drawn
+  // diameter stays.
+  const auto set_material = [&](ParticleSpec& p, std::uint32_t material) {
+    p.material = material;
+    if (!scene.materials[material].diameter_min_m) p.diameter_m = scene.materials[material].diameter_m;
+  };
   std::vector<std::pair<double, std::uint32_t>> by_distance;
   for (std::uint32_t i = 0; i < scene.particles.size(); ++i) {
     ParticleSpec& p = scene.particles[i];
-    if (p.material == sel.material) p.material = sel.other_material;
+    if (p.material == sel.material) set_material(p, sel.other_material);
     if (p.material != sel.other_material || p.prescribed) continue;  // only the lattice's own particles
     by_distance.emplace_back(norm(minimum_image(p.position_m - centre, scene.x_length_m, scene.y_length_m)), i);
   }
   const std::size_t count = std::min(sel.count, by_distance.size());
   std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(count), by_distance.end());
-  for (std::size_t k = 0; k < count; ++k) scene.particles[by_distance[k].second].material = sel.material;
+  for (std::size_t k = 0; k < count; ++k) set_material(scene.particles[by_distance[k].second], sel.material);
 }
 
 }  // namespace dem
