@@ -3,6 +3,7 @@ add_library(dem_lib
   src/system.cpp
   src/observables.cpp
   src/pair_models.cpp
+  src/law_catalog.cpp
   src/scene.cpp
   src/scene/scene_loader.cpp
   src/scene/text_check.cpp
