@@ -13,6 +13,7 @@ add_library(dem_lib
   src/scene/domain.cpp
   src/scene/materials.cpp
   src/scene/contact.cpp
+  src/scene/contact_models.cpp
   src/scene/walls.cpp
   src/scene/particles.cpp
   src/scene/lattice.cpp

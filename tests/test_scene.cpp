@@ -16,6 +16,10 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
+#include "dem/contact/law_catalog.hpp"
+#include "dem/neighbor/neighbor_search.hpp"
 #include "dem/scene/scene.hpp"
 #include "dem/scene/scene_loader.hpp"
 
@@ -1153,4 +1157,397 @@ TEST_CASE("malformed particle files are refused naming the file, the line and th
     CHECK(contains(message, c.reason));
   }
   std::filesystem::remove_all(dir);
+}
+
+// ----------------------------------------------------------------------------------------
+// The keys of the contact-model layer (docs/scene.md): [contact] normal, [contact.hertz],
+// [contact.tangential] and [contact.rolling] read from the law catalog, the wall's normal law
+// and elastic constants, [[vibration.harmonics]], polydisperse materials, and the particle
+// list's diameter and angular_velocity.
+
+namespace {
+
+// kPairScene with `from` replaced by `to` (which must occur).
+std::string pair_scene_with(const std::string& from, const std::string& to) {
+  std::string text = kPairScene;
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  return text.replace(at, from.size(), to);
+}
+
+// "[contact.NAME]\nmodel = \"MODEL\"\n"
+std::string fmt_table(const std::string& name, const std::string& model) {
+  return fmt::format("[contact.{}]\nmodel = \"{}\"\n", name, model);
+}
+// A double as TOML text that reads back to the same value.
+std::string fmt_double(double x) {
+  std::string t = fmt::format("{}", x);
+  if (t.find_first_of(".e") == std::string::npos) t += ".0";
+  return t;
+}
+
+const std::string kLinearTable = "[contact.linear]\nstiffness = 1500.0\nrestitution = 0.9\n";
+const std::string kBedMaterial = "[materials.bed]\ndiameter = 1.0e-4\ndensity = 1500.0\n";
+const std::string kElasticBed = kBedMaterial + "youngs_modulus = 1.0e7\npoisson_ratio = 0.3\n";
+const std::string kHertzContact = "[contact]\nnormal = \"hertz\"\n\n[contact.hertz]\nrestitution = 0.8\n";
+
+// The scene (text) with `table` added at its end.
+std::string pair_scene_plus(const std::string& table) { return std::string(kPairScene) + "\n" + table; }
+
+}  // namespace
+
+TEST_CASE("contact.normal: the linear spring-dashpot by default, written into the resolved scene") {
+  const dem::Scene s = dem::load_scene_text(kPairScene, "pair.toml");
+  CHECK(s.normal_law == dem::NormalLawKind::linear_spring_dashpot);
+  CHECK(s.tangential.is_none());
+  CHECK(s.tangential.parameters.empty());
+  CHECK(s.rolling.is_none());
+  CHECK(contains(s.resolved_toml, "[contact]\nnormal = \"linear_spring_dashpot\"\n"));
+  CHECK(contains(s.resolved_toml, "[contact.tangential]\nmodel = \"none\"\n"));
+  CHECK(contains(s.resolved_toml, "[contact.rolling]\nmodel = \"none\"\n"));
+  // Every list particle has its material's diameter, and no spin.
+  for (const dem::ParticleSpec& p : s.particles) {
+    CHECK(p.diameter_m == 1.0e-4);
+    CHECK(p.angular_velocity_rad_per_s.x == 0.0);
+  }
+}
+
+TEST_CASE("contact.normal = \"hertz\": [contact.hertz], the materials' elastic constants, no [contact.linear]") {
+  const std::string hertz = pair_scene_with(kLinearTable, kHertzContact);
+  const std::string text = std::string(hertz).replace(hertz.find(kBedMaterial), kBedMaterial.size(), kElasticBed);
+  const dem::Scene s = dem::load_scene_text(text, "hertz.toml");
+  CHECK(s.normal_law == dem::NormalLawKind::hertz);
+  CHECK(s.hertz.restitution == 0.8);
+  CHECK(s.materials[0].youngs_modulus_pa == 1.0e7);
+  CHECK(s.materials[0].poisson_ratio == 0.3);
+  const dem::Scene again = dem::load_scene_text(s.resolved_toml, "resolved.toml");
+  CHECK(again.normal_law == dem::NormalLawKind::hertz);
+  CHECK(again.resolved_toml == s.resolved_toml);
+
+  SUBCASE("restitution defaults to 1") {
+    const dem::Scene d = dem::load_scene_text(
+        std::string(text).replace(text.find("[contact.hertz]\nrestitution = 0.8\n"), 34, ""), "hertz.toml");
+    CHECK(d.hertz.restitution == 1.0);
+    CHECK(contains(d.resolved_toml, "[contact.hertz]\nrestitution = 1.0\n"));
+  }
+  SUBCASE("a material without youngs_modulus") {
+    const auto e = error_of(hertz);
+    CHECK(e.key() == "materials.bed.youngs_modulus");
+    CHECK(contains(e.reason(), "missing: required when contact.normal = \"hertz\""));
+  }
+  SUBCASE("restitution out of range") {
+    const auto e = error_of(text, {"contact.hertz.restitution=1.5"});
+    CHECK(e.key() == "contact.hertz.restitution");
+    CHECK(contains(e.reason(), "0 < e <= 1, got 1.5"));
+  }
+  SUBCASE("a misspelt law") {
+    const auto e = error_of(text, {"contact.normal=herz"});
+    CHECK(e.key() == "contact.normal");
+    CHECK(contains(e.reason(), "did you mean \"hertz\"?"));
+  }
+  SUBCASE("[contact.hertz] with the linear law") {
+    const auto e = error_of(pair_scene_plus("[contact.hertz]\nrestitution = 0.8\n"));
+    CHECK(e.key() == "contact.hertz");
+    CHECK(contains(e.reason(), "where it would be unused"));
+  }
+}
+
+TEST_CASE("[contact.tangential] and [contact.rolling]: a model of the law catalog and its parameters") {
+  SUBCASE("every registered law reads back its parameters in declared order, defaults written") {
+    for (const dem::LawSlot slot : {dem::LawSlot::tangential, dem::LawSlot::rolling}) {
+      const std::string table = slot == dem::LawSlot::tangential ? "tangential" : "rolling";
+      for (const dem::LawInfo& law : dem::registered_laws(slot)) {
+        CAPTURE(law.name);
+        // Each required parameter at the lowest value it accepts (or 1 when that is not a
+        // number a scene can write), optional ones left to their defaults.
+        std::string keys = fmt_table(table, std::string(law.name));
+        std::vector<double> expected;
+        for (const dem::LawParameter& p : law.parameters) {
+          double value = p.default_value;
+          if (p.required()) {
+            value = std::isfinite(p.lowest) && std::isnormal(p.lowest) ? p.lowest : 1.0;
+            if (value < p.lowest || value > p.highest) value = p.lowest;
+            keys += fmt::format("{} = {}\n", p.key, fmt_double(value));
+          }
+          expected.push_back(value);
+        }
+        const dem::Scene s = dem::load_scene_text(pair_scene_plus(keys), "laws.toml");
+        const dem::ContactModelChoice& c = slot == dem::LawSlot::tangential ? s.tangential : s.rolling;
+        CHECK(c.model == law.name);
+        REQUIRE(c.parameters.size() == law.parameters.size());
+        for (std::size_t i = 0; i < law.parameters.size(); ++i) {
+          CHECK(c.parameters[i].first == law.parameters[i].key);
+          CHECK(c.parameters[i].second == expected[i]);
+          CHECK(c.parameter(law.parameters[i].key) == expected[i]);
+          CHECK(contains(s.resolved_toml, fmt::format("\n{} = ", law.parameters[i].key)));
+        }
+        const dem::Scene again = dem::load_scene_text(s.resolved_toml, "resolved.toml");
+        CHECK(again.resolved_toml == s.resolved_toml);
+      }
+    }
+  }
+  SUBCASE("linear_coulomb") {
+    const dem::Scene s = dem::load_scene_text(
+        pair_scene_plus("[contact.tangential]\nmodel = \"linear_coulomb\"\nfriction = 0.3\nstiffness = 1000.0\n"),
+        "t.toml");
+    CHECK(s.tangential.model == "linear_coulomb");
+    REQUIRE(s.tangential.parameters.size() == 3);
+    CHECK(s.tangential.parameter("friction") == 0.3);
+    CHECK(s.tangential.parameter("stiffness") == 1000.0);
+    CHECK(s.tangential.parameter("damping") == 0.0);  // the default
+    CHECK(contains(s.resolved_toml, "damping = 0.0"));
+  }
+  SUBCASE("sds") {
+    const dem::Scene s = dem::load_scene_text(
+        pair_scene_plus("[contact.rolling]\nmodel = \"sds\"\nstiffness = 2.0\nfriction = 0.01\ndamping = 0.5\n"),
+        "r.toml");
+    CHECK(s.rolling.model == "sds");
+    CHECK(s.rolling.parameter("stiffness") == 2.0);
+    CHECK(s.rolling.parameter("friction") == 0.01);
+    CHECK(s.rolling.parameter("damping") == 0.5);
+  }
+  SUBCASE("an unknown model lists the registered ones") {
+    const auto e = error_of(pair_scene_plus("[contact.tangential]\nmodel = \"mohr\"\n"));
+    CHECK(e.key() == "contact.tangential.model");
+    for (const dem::LawInfo& law : dem::registered_laws(dem::LawSlot::tangential))
+      CHECK(contains(e.reason(), fmt::format("\"{}\"", law.name)));
+  }
+  SUBCASE("a parameter out of its range") {
+    const auto e = error_of(
+        pair_scene_plus("[contact.tangential]\nmodel = \"linear_coulomb\"\nfriction = -0.1\nstiffness = 1000.0\n"));
+    CHECK(e.key() == "contact.tangential.friction");
+    CHECK(contains(e.reason(), "friction >= 0, got -0.1"));
+  }
+  SUBCASE("a stiffness of 0 (the range is > 0)") {
+    const auto e = error_of(
+        pair_scene_plus("[contact.tangential]\nmodel = \"linear_coulomb\"\nfriction = 0.1\nstiffness = 0.0\n"));
+    CHECK(e.key() == "contact.tangential.stiffness");
+    CHECK(contains(e.reason(), "stiffness > 0, got 0"));
+  }
+  SUBCASE("a required parameter missing") {
+    const auto e = error_of(pair_scene_plus("[contact.tangential]\nmodel = \"linear_coulomb\"\nfriction = 0.3\n"));
+    CHECK(e.key() == "contact.tangential.stiffness");
+    CHECK(contains(e.reason(), "missing: model \"linear_coulomb\" requires stiffness"));
+  }
+  SUBCASE("a key of another model") {
+    const auto e = error_of(pair_scene_plus("[contact.tangential]\nfriction = 0.3\n"));
+    CHECK(e.key() == "contact.tangential.friction");
+    CHECK(contains(e.reason(), "is not a parameter of model \"none\", which has none"));
+  }
+  SUBCASE("a key no model has") {
+    const auto e = error_of(pair_scene_plus("[contact.rolling]\nmodel = \"sds\"\nstifness = 1.0\n"));
+    CHECK(e.key() == "contact.rolling.stifness");
+    CHECK(contains(e.reason(), "did you mean `contact.rolling.stiffness`?"));
+  }
+}
+
+TEST_CASE("[walls.bottom]: normal law, restitution, elastic constants, friction") {
+  const std::string wall = "[walls.bottom]\n";
+  SUBCASE("defaults") {
+    const dem::Scene s = dem::load_scene_text(pair_scene_plus(wall), "w.toml");
+    REQUIRE(s.bottom_wall);
+    CHECK(s.bottom_wall->normal == dem::NormalLawKind::linear_spring_dashpot);
+    CHECK(s.bottom_wall->stiffness_n_per_m == 1500.0);
+    CHECK(s.bottom_wall->restitution == 1.0);
+    CHECK(s.bottom_wall->friction);
+    CHECK_FALSE(s.bottom_wall->youngs_modulus_pa);
+    CHECK(contains(s.resolved_toml, "[walls.bottom]\nstiffness = 1500.0\nnormal = \"linear_spring_dashpot\"\n"
+                                    "restitution = 1.0\nfriction = true\n"));
+  }
+  SUBCASE("a Hertz wall") {
+    const dem::Scene s = dem::load_scene_text(
+        pair_scene_plus(wall + "normal = \"hertz\"\nrestitution = 0.7\nyoungs_modulus = 2.0e9\npoisson_ratio = 0.25\n"
+                               "friction = false\n"),
+        "w.toml");
+    CHECK(s.bottom_wall->normal == dem::NormalLawKind::hertz);
+    CHECK(s.bottom_wall->restitution == 0.7);
+    CHECK(s.bottom_wall->youngs_modulus_pa == 2.0e9);
+    CHECK(s.bottom_wall->poisson_ratio == 0.25);
+    CHECK_FALSE(s.bottom_wall->friction);
+  }
+  SUBCASE("a Hertz wall without its Young's modulus") {
+    const auto e = error_of(pair_scene_plus(wall + "normal = \"hertz\"\npoisson_ratio = 0.25\n"));
+    CHECK(e.key() == "walls.bottom.youngs_modulus");
+    CHECK(contains(e.reason(), "missing: required when walls.bottom.normal = \"hertz\""));
+  }
+  SUBCASE("a Hertz wall with a stiffness") {
+    const auto e = error_of(
+        pair_scene_plus(wall + "normal = \"hertz\"\nstiffness = 1.0\nyoungs_modulus = 2.0e9\npoisson_ratio = 0.25\n"));
+    CHECK(e.key() == "walls.bottom.stiffness");
+    CHECK(contains(e.reason(), "where it would be unused"));
+  }
+  SUBCASE("elastic constants on a linear wall: unused without a tangential model, allowed with one") {
+    const auto e = error_of(pair_scene_plus(wall + "youngs_modulus = 2.0e9\n"));
+    CHECK(e.key() == "walls.bottom.youngs_modulus");
+    CHECK(contains(e.reason(), "where it would be unused"));
+    const dem::Scene s = dem::load_scene_text(
+        pair_scene_plus(wall + "youngs_modulus = 2.0e9\npoisson_ratio = 0.2\n\n[contact.tangential]\n"
+                               "model = \"linear_coulomb\"\nfriction = 0.3\nstiffness = 1000.0\n"),
+        "w.toml");
+    CHECK(s.bottom_wall->youngs_modulus_pa == 2.0e9);
+    CHECK(s.bottom_wall->poisson_ratio == 0.2);
+  }
+  SUBCASE("a linear wall in a Hertz scene without [contact.linear] needs its stiffness") {
+    const std::string hertz = pair_scene_with(kLinearTable, kHertzContact);
+    const std::string text =
+        std::string(hertz).replace(hertz.find(kBedMaterial), kBedMaterial.size(), kElasticBed) + "\n" + wall;
+    const auto e = error_of(text);
+    CHECK(e.key() == "walls.bottom.stiffness");
+    CHECK(contains(e.reason(), "missing: a linear wall needs its stiffness"));
+    const dem::Scene s = dem::load_scene_text(text + "stiffness = 800.0\n", "w.toml");
+    CHECK(s.bottom_wall->stiffness_n_per_m == 800.0);
+  }
+  SUBCASE("restitution out of range") {
+    const auto e = error_of(pair_scene_plus(wall + "restitution = 0.0\n"));
+    CHECK(e.key() == "walls.bottom.restitution");
+  }
+}
+
+TEST_CASE("[[vibration.harmonics]]: further terms of the wall's motion") {
+  const std::string vibration =
+      "[walls.bottom]\n\n[vibration]\nfrequency = 100.0\namplitude = 1.0e-5\n\n"
+      "[[vibration.harmonics]]\nfrequency = 300.0\namplitude = 2.0e-6\n\n"
+      "[[vibration.harmonics]]\nfrequency = 500.0\namplitude = 1.0e-6\nphase = 0.5\n";
+  const dem::Scene s = dem::load_scene_text(pair_scene_plus(vibration), "v.toml");
+  REQUIRE(s.vibration);
+  REQUIRE(s.vibration->harmonics.size() == 2);
+  CHECK(s.vibration->harmonics[0].frequency_hz == 300.0);
+  CHECK(s.vibration->harmonics[0].amplitude_m == 2.0e-6);
+  CHECK(s.vibration->harmonics[0].phase_rad == 0.0);  // the default
+  CHECK(s.vibration->harmonics[1].phase_rad == 0.5);
+  CHECK(contains(s.resolved_toml, "[[vibration.harmonics]]\nfrequency = 300.0\namplitude = 2e-06\nphase = 0.0\n"));
+  const dem::Scene again = dem::load_scene_text(s.resolved_toml, "resolved.toml");
+  CHECK(again.vibration->harmonics.size() == 2);
+
+  SUBCASE("run.periods counts periods of the fundamental") {
+    const dem::Scene p = dem::load_scene_text(pair_scene_plus(vibration), "v.toml", {"run.periods=2"});
+    CHECK(p.end_time_s == 2.0 / 100.0);
+  }
+  SUBCASE("a harmonic's frequency must be positive") {
+    const std::string bad = std::string(vibration).replace(vibration.find("frequency = 300.0"), 17, "frequency = 0.0");
+    const auto e = error_of(pair_scene_plus(bad));
+    CHECK(e.key() == "vibration.harmonics[0].frequency");
+    CHECK(contains(e.reason(), "expected a positive frequency in Hz, got 0"));
+  }
+  SUBCASE("start = \"rest\" is the paper's sinusoid alone") {
+    const auto e = error_of(pair_scene_plus(vibration), {"vibration.start=rest"});
+    CHECK(e.key() == "vibration.start");  // from --set: the key set is blamed
+    CHECK(contains(e.reason(), "[[vibration.harmonics]]"));
+  }
+}
+
+namespace {
+
+// A jittered lattice with random speeds, of material bed (optionally polydisperse).
+std::string lattice_scene(const std::string& bed_extra) {
+  return "[domain]\nx_length = 2.0e-3\ny_length = 2.0e-3\n\n[materials.bed]\ndiameter = 1.0e-4\ndensity = 1500.0\n" +
+         bed_extra +
+         "\n[contact.linear]\nstiffness = 1500.0\nrestitution = 0.9\n\n[particles.lattice]\ncounts = [10, 10, 10]\n"
+         "spacing = 2.0e-4\norigin = [1.0e-4, 1.0e-4, 1.0e-4]\nmaterial = \"bed\"\njitter = 1.0e-5\nspeed = 0.1\n"
+         "seed = 7\n\n[run]\ntime = 1.0e-3\n";
+}
+
+}  // namespace
+
+TEST_CASE("a polydisperse material: lattice diameters drawn uniformly, positions and velocities unchanged") {
+  const dem::Scene mono = dem::load_scene_text(lattice_scene(""), "mono.toml");
+  const dem::Scene poly = dem::load_scene_text(lattice_scene("diameter_min = 0.8e-4\ndiameter_max = 1.2e-4\n"),
+                                               "poly.toml");
+  REQUIRE(mono.particles.size() == 1000);
+  REQUIRE(poly.particles.size() == mono.particles.size());
+  CHECK(poly.materials[0].diameter_min_m == 0.8e-4);
+  CHECK(poly.materials[0].diameter_max_m == 1.2e-4);
+  double sum = 0.0, smallest = 1.0, largest = 0.0;
+  for (std::size_t i = 0; i < poly.particles.size(); ++i) {
+    const dem::ParticleSpec& m = mono.particles[i];
+    const dem::ParticleSpec& p = poly.particles[i];
+    // The diameter stream is separate: the jitter and speed draws are those of the
+    // monodisperse scene, bit for bit.
+    CHECK(p.position_m.x == m.position_m.x);
+    CHECK(p.position_m.z == m.position_m.z);
+    CHECK(p.velocity_m_per_s.y == m.velocity_m_per_s.y);
+    CHECK(m.diameter_m == 1.0e-4);  // exactly the material's
+    CHECK(p.diameter_m >= 0.8e-4);
+    CHECK(p.diameter_m <= 1.2e-4);
+    sum += p.diameter_m;
+    smallest = std::min(smallest, p.diameter_m);
+    largest = std::max(largest, p.diameter_m);
+  }
+  // The mean of 1000 uniform draws on [0.8, 1.2] d: standard deviation of the mean
+  // 0.4e-4 / sqrt(12) / sqrt(1000) = 3.7e-7 m; 5 of them (1.8e-6 m) is a failure by chance
+  // once in 1.7 million seeds.
+  CHECK(std::abs(sum / 1000.0 - 1.0e-4) < 1.8e-6);
+  CHECK(smallest < 0.82e-4);  // the extremes of 1000 draws lie within 1/1000 of the range's ends
+  CHECK(largest > 1.18e-4);   // (each end missed by all 1000 with probability (0.95)^1000 ~ 5e-23)
+  // The default skin is a tenth of the smallest particle's diameter.
+  CHECK(poly.skin_m == 0.1 * smallest);
+  CHECK(mono.skin_m == 0.1 * 1.0e-4);
+  // Reproducible from the seed.
+  const dem::Scene again = dem::load_scene_text(poly.resolved_toml, "resolved.toml");
+  for (std::size_t i = 0; i < poly.particles.size(); ++i) CHECK(again.particles[i].diameter_m == poly.particles[i].diameter_m);
+
+  SUBCASE("both bounds or neither") {
+    const auto e = error_of(lattice_scene("diameter_min = 0.8e-4\n"));
+    CHECK(e.key() == "materials.bed.diameter_min");
+    CHECK(contains(e.reason(), "without diameter_max"));
+  }
+  SUBCASE("diameter_min <= diameter <= diameter_max") {
+    auto e = error_of(lattice_scene("diameter_min = 1.1e-4\ndiameter_max = 1.2e-4\n"));
+    CHECK(e.key() == "materials.bed.diameter_min");
+    CHECK(contains(e.reason(), "expected diameter_min <= diameter = 0.0001 m, got 0.00011 m"));
+    e = error_of(lattice_scene("diameter_min = 0.8e-4\ndiameter_max = 0.9e-4\n"));
+    CHECK(e.key() == "materials.bed.diameter_max");
+    e = error_of(lattice_scene("diameter_min = -1.0\ndiameter_max = 1.2e-4\n"));
+    CHECK(e.key() == "materials.bed.diameter_min");
+  }
+}
+
+TEST_CASE("[[particles.list]] diameter and angular_velocity") {
+  const std::string first = "velocity = [1, 0.0, 0.0]\nmaterial = \"bed\"\n";
+  const dem::Scene s = dem::load_scene_text(
+      pair_scene_with(first, first + "diameter = 1.5e-4\nangular_velocity = [0.0, 10.0, -2.5]\n"), "l.toml");
+  CHECK(s.particles[0].diameter_m == 1.5e-4);
+  CHECK(s.particles[0].angular_velocity_rad_per_s.y == 10.0);
+  CHECK(s.particles[0].angular_velocity_rad_per_s.z == -2.5);
+  CHECK(s.particles[1].diameter_m == 1.0e-4);  // the material's
+  CHECK(contains(s.resolved_toml, "diameter = 0.0001\n"));  // the default, written
+  // The neighbour grid's cells are sized by the largest particle: 3 * (1.5e-4 + skin 1e-5)
+  // fits in 1e-3 m, 3 * (4e-4 + 1e-5) does not.
+  CHECK(s.skin_m == 0.1 * 1.0e-4);
+  SUBCASE("the box against the largest particle") {
+    const auto e = error_of(pair_scene_with(first, first + "diameter = 4.0e-4\n"));
+    CHECK(e.key() == "domain.x_length");
+    // 3 * (4e-4 + 1e-5) = 1.23e-3 m, to the double's rounding (the message prints it exactly).
+    CHECK(contains(e.reason(), "need x_length >= 3 * (largest diameter + neighbor.skin) = " +
+                                   fmt::format("{}", 3.0 * (4.0e-4 + 1.0e-5)) + " m, got 0.001 m"));
+  }
+  SUBCASE("a diameter must be positive") {
+    const auto e = error_of(pair_scene_with(first, first + "diameter = 0.0\n"));
+    CHECK(e.key() == "particles.list[0].diameter");
+    CHECK(contains(e.reason(), "expected a positive length in m, got 0"));
+  }
+  SUBCASE("angular_velocity is 3 numbers") {
+    const auto e = error_of(pair_scene_with(first, first + "angular_velocity = [1.0, 2.0]\n"));
+    CHECK(e.key() == "particles.list[0].angular_velocity");
+    CHECK(contains(e.reason(), "expected an array of 3 numbers (rad/s)"));
+  }
+}
+
+TEST_CASE("the neighbour grid's rule is the engine's (NeighborSearch::grid_shape)") {
+  // 1e-3 m across cells of 1e-4 + 1e-5 m: floor(1e-3 / 1.1e-4) = 9 cells; a span of 5e-4 m in z:
+  // floor(5e-4 / 1.1e-4) + 1 = 5 layers.
+  const dem::NeighborGridShape g = dem::NeighborSearch::grid_shape(1e-3, 2e-3, 1e-4, 1e-5, 5e-4);
+  CHECK(g.cell_m == 1e-4 + 1e-5);
+  CHECK(g.cells_x == 9.0);
+  CHECK(g.cells_y == 18.0);
+  CHECK(g.cells_z == 5.0);
+  CHECK(g.problem == dem::NeighborGridShape::Problem::none);
+  CHECK(dem::NeighborSearch::grid_shape(3e-4, 1e-3, 1e-4, 1e-5, 0.0).problem ==
+        dem::NeighborGridShape::Problem::x_too_narrow);
+  CHECK(dem::NeighborSearch::grid_shape(1e-3, 3e-4, 1e-4, 1e-5, 0.0).problem ==
+        dem::NeighborGridShape::Problem::y_too_narrow);
+  CHECK(dem::NeighborSearch::grid_shape(1.0, 1.0, 1e-5, 1e-6, 0.0).problem ==
+        dem::NeighborGridShape::Problem::too_many_cells_across);  // 90909^2 = 8.3e9 cells
+  CHECK(dem::NeighborSearch::grid_shape(1e-1, 1e-1, 1e-5, 1e-6, 1.0).problem ==
+        dem::NeighborGridShape::Problem::too_many_cells);  // 9090^2 x 90910 cells
 }

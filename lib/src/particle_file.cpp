@@ -185,6 +185,7 @@ ImportedParticles read_csv(LineReader& r, const ParticleFileRequest& request, co
         r.fail(fmt::format("unknown material `{}` (materials: {})", shown(name), material_names(materials)));
       p.material = static_cast<std::uint32_t>(m - materials.begin());
     }
+    p.diameter_m = materials[p.material].diameter_m;  // CSV has no diameter column: the material's
     out.particles.push_back(p);
     out.lines.push_back(r.line());
   }
@@ -318,11 +319,21 @@ ImportedParticles read_lammps_data(LineReader& r, const ParticleFileRequest& req
         const Material& m = materials[p.material];
         const double diameter = number(r, w[2], "the diameter (m)");
         const double density = number(r, w[3], "the density (kg/m^3)");
-        // One diameter and density per material (a polydisperse bed is not supported yet).
-        if (!equal_within(diameter, m.diameter_m)) {
+        // A polydisperse material's atom has its own diameter, within the material's range;
+        // any other atom has the material's diameter.
+        if (m.diameter_min_m) {
+          if (!(diameter >= *m.diameter_min_m * (1.0 - 1e-9) && diameter <= *m.diameter_max_m * (1.0 + 1e-9))) {
+            r.fail(fmt::format("atom {} (type {}) has diameter {} m, outside material {}'s diameter_min {} m to "
+                               "diameter_max {} m (within a relative 1e-9)",
+                               id, type, diameter, m.name, *m.diameter_min_m, *m.diameter_max_m));
+          }
+          p.diameter_m = std::clamp(diameter, *m.diameter_min_m, *m.diameter_max_m);
+        } else if (!equal_within(diameter, m.diameter_m)) {
           r.fail(fmt::format("atom {} (type {}) has diameter {} m, material {} has {} m (they must agree within a "
                              "relative 1e-9)",
                              id, type, diameter, m.name, m.diameter_m));
+        } else {
+          p.diameter_m = m.diameter_m;
         }
         if (!equal_within(density, m.density_kg_per_m3)) {
           r.fail(fmt::format("atom {} (type {}) has density {} kg/m^3, material {} has {} kg/m^3 (they must agree "

@@ -1,18 +1,43 @@
-// [contact] (docs/scene.md): the linear spring-dashpot of the pairs that are not JKR pairs,
-// and [contact.jkr] for the cohesive ones.
+// [contact] (docs/scene.md): the normal law of the pairs that are not JKR pairs (the linear
+// spring-dashpot, [contact.linear], or Hertz, [contact.hertz]), [contact.jkr] for the
+// cohesive ones, and the tangential and rolling models (contact_models.cpp).
+#include <optional>
+
 #include "sections.hpp"
 
 namespace dem::scene_reader {
 
 Entries contact_schema() {
-  return {
-      {"contact", table({{"linear", table({{"stiffness", leaf()}, {"restitution", leaf()}})},
-                         {"jkr", table({{"rupture", leaf()},
-                                        {"damping", leaf()},
-                                        {"restitution", leaf()},
-                                        {"modulus_mixing", leaf()}})}})},
+  Entries children = {
+      {"normal", leaf()},
+      {"linear", table({{"stiffness", leaf()}, {"restitution", leaf()}})},
+      {"hertz", table({{"restitution", leaf()}})},
+      {"jkr", table({{"rupture", leaf()}, {"damping", leaf()}, {"restitution", leaf()}, {"modulus_mixing", leaf()}})},
   };
+  for (Schema::Entry& e : contact_model_schema()) children.push_back(std::move(e));
+  return {{"contact", table(std::move(children))}};
 }
+
+namespace {
+
+// [contact] normal = "hertz": every material needs its elastic constants (E* and the
+// effective radius of each pair come from them).
+void require_elastic_constants(const SceneBuild& b) {
+  const Node materials = *b.top.table("materials");
+  for (const Material& m : b.scene.materials) {
+    const Node node = *materials.table(m.name);
+    for (const char* k : {"youngs_modulus", "poisson_ratio"}) {
+      if (!node.has(k)) {
+        node.fail_derived(k, {"contact.normal"},
+                          fmt::format("missing: required when contact.normal = \"hertz\" ({})",
+                                      std::string_view(k) == "youngs_modulus" ? "Young's modulus in Pa, > 0"
+                                                                              : "-1 < nu < 0.5"));
+      }
+    }
+  }
+}
+
+}  // namespace
 
 void read_contact(SceneBuild& b) {
   Scene& s = b.scene;
@@ -23,10 +48,27 @@ void read_contact(SceneBuild& b) {
 
   // [contact]
   const Node contact = b.top.required_table("contact");
-  const Node linear = contact.required_table("linear");
-  s.linear.stiffness_n_per_m =
-      positive(linear, "stiffness", req_number(linear, "stiffness", "N/m"), "stiffness in N/m");
-  s.linear.restitution = restitution(linear, "restitution", req_number(linear, "restitution", ""));
+  s.normal_law = choice(contact, "normal", {"linear_spring_dashpot", "hertz"}, "linear_spring_dashpot") == "hertz"
+                     ? NormalLawKind::hertz
+                     : NormalLawKind::linear_spring_dashpot;
+  const bool hertz = s.normal_law == NormalLawKind::hertz;
+  // [contact.linear]: the normal law unless contact.normal = "hertz"; with "hertz" it may
+  // still be given, and its stiffness is then the default of a linear wall's.
+  const std::optional<Node> linear = hertz ? contact.table("linear") : contact.required_table("linear");
+  if (linear) {
+    s.linear.stiffness_n_per_m =
+        positive(*linear, "stiffness", req_number(*linear, "stiffness", "N/m"), "stiffness in N/m");
+    s.linear.restitution = restitution(*linear, "restitution", req_number(*linear, "restitution", ""));
+  }
+  if (hertz) {
+    require_elastic_constants(b);
+    const Node hertz_table = contact.ensure_table("hertz");
+    s.hertz.restitution = restitution(hertz_table, "restitution", number_or(hertz_table, "restitution", "", 1.0));
+  } else if (auto hertz_table = contact.table("hertz")) {
+    b.rep.fail_derived(hertz_table->path, hertz_table->v, {contact.key("normal")},
+                       "[contact.hertz] is given with contact.normal = \"linear_spring_dashpot\", where it would be "
+                       "unused; remove it or set contact.normal = \"hertz\"");
+  }
 
   if (auto jkr = contact.table("jkr")) {
     if (cohesive == nullptr) {
@@ -69,6 +111,9 @@ void read_contact(SceneBuild& b) {
              fmt::format("missing: material {} is cohesive, so the scene needs [contact.jkr]",
                          quoted_string(cohesive->name)));
   }
+
+  s.tangential = read_contact_model(contact, "tangential", LawSlot::tangential);
+  s.rolling = read_contact_model(contact, "rolling", LawSlot::rolling);
 
 }
 

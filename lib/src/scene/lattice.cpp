@@ -1,12 +1,20 @@
 // [particles.lattice] (docs/scene.md): a simple cubic lattice of one material, optionally
 // jittered and given random velocities, and the agglomerate in it ([particles.agglomerate]
 // with centre_index).
+#include <algorithm>
 #include <cmath>
 
 #include "dem/random.hpp"
 #include "sections.hpp"
 
 namespace dem::scene_reader {
+namespace {
+
+// The diameter stream's seed is the first output of SplitMix64(seed XOR this tag), "diameter"
+// in ASCII: a stream apart from the jitter and speed stream, SplitMix64(seed).
+constexpr std::uint64_t kDiameterStreamTag = 0x6469616D65746572ull;
+
+}  // namespace
 
 Schema::Entry lattice_schema() {
   return {"lattice", table({{"counts", leaf()}, {"spacing", leaf()}, {"origin", leaf()}, {"material", leaf()},
@@ -116,8 +124,24 @@ void read_lattice(SceneBuild& b, const Node& particles) {
       // select = "nearest": the `count` particles nearest the centre particle in the initial
       // state (after particles.from_run), applied by select_nearest_agglomerate().
       s.agglomerate_nearest = read_nearest_selection(
-          *agg, static_cast<std::uint32_t>(centre[0] + counts[0] * (centre[1] + counts[1] * centre[2])), selected,
+          b, *agg, static_cast<std::uint32_t>(centre[0] + counts[0] * (centre[1] + counts[1] * centre[2])), selected,
           nx * ny * nz, "lattice's", {lattice->key("counts")}, agg_material, material);
+    }
+    // Diameters (the agglomerate's material is known here): a particle of a polydisperse
+    // material draws its own uniformly in [diameter_min, diameter_max), one draw per lattice
+    // site in index order, from a stream of its own seeded from the seed. The jitter and
+    // speed draws above are untouched, so a scene without a polydisperse material gets the
+    // particles it always got.
+    const bool polydisperse = std::any_of(s.particles.begin(), s.particles.end(), [&](const ParticleSpec& p) {
+      return s.materials[p.material].diameter_min_m.has_value();
+    });
+    if (polydisperse) {
+      SplitMix64 diameter_random(SplitMix64(static_cast<std::uint64_t>(seed) ^ kDiameterStreamTag).next());
+      for (ParticleSpec& p : s.particles) {
+        const double u = diameter_random.uniform();
+        const Material& m = s.materials[p.material];
+        if (m.diameter_min_m) p.diameter_m = *m.diameter_min_m + (*m.diameter_max_m - *m.diameter_min_m) * u;
+      }
     }
     for (std::size_t k = 0; k < nz; ++k) {
       for (std::size_t j = 0; j < ny; ++j) {

@@ -19,6 +19,33 @@ Material read_material(const Node& m, const std::string& name) {
                        "over- or underflows a double)",
                        num(mat.mass_kg())));
   }
+  // A polydisperse material: both bounds or neither, min <= diameter <= max.
+  const auto d_min = opt_number(m, "diameter_min", "m");
+  const auto d_max = opt_number(m, "diameter_max", "m");
+  if (d_min.has_value() != d_max.has_value()) {
+    const char* given = d_min ? "diameter_min" : "diameter_max";
+    m.fail(given, fmt::format("{} is given without {}; a polydisperse material gives both (or neither)", given,
+                              d_min ? "diameter_max" : "diameter_min"));
+  }
+  if (d_min) {
+    positive(m, "diameter_min", *d_min, "length in m");
+    if (!(*d_min <= mat.diameter_m))
+      m.fail_derived("diameter_min", {m.key("diameter")},
+                     fmt::format("expected diameter_min <= diameter = {} m, got {} m", num(mat.diameter_m), num(*d_min)));
+    if (!(*d_max >= mat.diameter_m))
+      m.fail_derived("diameter_max", {m.key("diameter")},
+                     fmt::format("expected diameter_max >= diameter = {} m, got {} m", num(mat.diameter_m), num(*d_max)));
+    for (const auto& [k, d] : {std::pair{"diameter_min", *d_min}, std::pair{"diameter_max", *d_max}}) {
+      if (!std::isnormal(mat.mass_kg(d))) {
+        m.fail_derived(k, {m.key("density")},
+                       fmt::format("the particle mass at this diameter, density * pi d^3 / 6 = {} kg, is not a "
+                                   "usable number (it over- or underflows a double)",
+                                   num(mat.mass_kg(d))));
+      }
+    }
+    mat.diameter_min_m = *d_min;
+    mat.diameter_max_m = *d_max;
+  }
   mat.cohesive = opt_bool(m, "cohesive").value_or(false);
   m.put_default("cohesive", Value(mat.cohesive));
   const auto youngs = opt_number(m, "youngs_modulus", "Pa");
@@ -54,7 +81,9 @@ Entries materials_schema() {
                                   {"youngs_modulus", leaf()},
                                   {"poisson_ratio", leaf()},
                                   {"cohesive", leaf()},
-                                  {"surface_energy", leaf()}})},
+                                  {"surface_energy", leaf()},
+                                  {"diameter_min", leaf()},
+                                  {"diameter_max", leaf()}})},
   };
 }
 

@@ -96,7 +96,6 @@ void read_particle_import(SceneBuild& b, const Node& particles) {
     check_extent(imported.x_box, 'x', s.x_length_m);
     check_extent(imported.y_box, 'y', s.y_length_m);
     s.particles = std::move(imported.particles);
-    for (ParticleSpec& p : s.particles) p.diameter_m = s.materials[p.material].diameter_m;
     for (std::size_t k = 0; k < s.particles.size(); ++k) {
       check_particle(b, s.particles[k], particles, "from_file", {}, [&] {
         return fmt::format("{}:{}: particle {}", request.path, imported.lines[k], k);
@@ -128,11 +127,12 @@ void read_particle_import(SceneBuild& b, const Node& particles) {
       for (ParticleSpec& p : s.particles) {
         if (p.material == bed_material && distance(p.position_m, centre_position) <= radius * (1.0 + 1e-9)) {
           p.material = agg_material;
-          p.diameter_m = s.materials[agg_material].diameter_m;
+          // A polydisperse agglomerate material keeps the file's diameter.
+          if (!s.materials[agg_material].diameter_min_m) p.diameter_m = s.materials[agg_material].diameter_m;
           ++selected;
         }
       }
-      s.agglomerate_nearest = read_nearest_selection(*agg, centre_id, selected, s.particles.size(), "file's", {},
+      s.agglomerate_nearest = read_nearest_selection(b, *agg, centre_id, selected, s.particles.size(), "file's", {},
                                                      agg_material, bed_material);
     }
   } else {

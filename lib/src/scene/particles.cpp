@@ -2,6 +2,7 @@
 // shared keys, and the order the sources are read in (particles.from_file, the lattice, the
 // list); the lattice is read in lattice.cpp, particles.from_file in particle_import.cpp.
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 #include "sections.hpp"
@@ -14,7 +15,7 @@ Entries particles_schema() {
       {"agglomerate", table({{"material", leaf()}, {"centre_index", leaf()}, {"centre", leaf()},
                               {"radius", leaf()}, {"select", leaf()}, {"count", leaf()}})},
       {"list", array_of_tables({{"position", leaf()}, {"velocity", leaf()}, {"material", leaf()},
-                                {"prescribed", leaf()}})},
+                                {"prescribed", leaf()}, {"diameter", leaf()}, {"angular_velocity", leaf()}})},
   };
   for (Schema::Entry& e : particle_import_schema()) children.push_back(std::move(e));
   children.push_back({"from_run", leaf()});
@@ -38,7 +39,8 @@ std::uint32_t agglomerate_material(const SceneBuild& b, const Node& agg) {
 // (default: the `selected` ones the radius chose) nearest the centre particle, out of the
 // `available` of the lattice or the file (`of_what`); `limit_keys` are blamed for the limit
 // when they were set. Applied by select_nearest_agglomerate() once the initial state is known.
-std::optional<Scene::NearestAgglomerate> read_nearest_selection(const Node& agg, std::uint32_t centre_id,
+std::optional<Scene::NearestAgglomerate> read_nearest_selection(const SceneBuild& b, const Node& agg,
+                                                                std::uint32_t centre_id,
                                                                 std::size_t selected, std::size_t available,
                                                                 const std::string& of_what,
                                                                 const std::vector<std::string>& limit_keys,
@@ -50,6 +52,19 @@ std::optional<Scene::NearestAgglomerate> read_nearest_selection(const Node& agg,
                        "particles.agglomerate.count goes with select = \"nearest\"; with select = \"radius\" the "
                        "radius decides");
     return std::nullopt;
+  }
+  // The nearest selection swaps materials once the diameters are set (after
+  // particles.from_run): a particle keeps a drawn diameter, so both materials must have the
+  // same diameter distribution when either is polydisperse.
+  const Material& a = b.scene.materials[agglomerate_material];
+  const Material& o = b.scene.materials[other_material];
+  if ((a.diameter_min_m || o.diameter_min_m) &&
+      (a.diameter_m != o.diameter_m || a.diameter_min_m != o.diameter_min_m || a.diameter_max_m != o.diameter_max_m)) {
+    agg.fail_derived("select", joined(material_keys(a.name, {"diameter", "diameter_min", "diameter_max"}),
+                                      material_keys(o.name, {"diameter", "diameter_min", "diameter_max"})),
+                     fmt::format("select = \"nearest\" with a polydisperse material needs materials {} and {} to "
+                                 "have the same diameter, diameter_min and diameter_max",
+                                 quoted_string(a.name), quoted_string(o.name)));
   }
   Scene::NearestAgglomerate sel;
   sel.centre_id = centre_id;
@@ -90,6 +105,19 @@ void read_particles(SceneBuild& b) {
       p.velocity_m_per_s = opt_vec3(entry, "velocity", "m/s").value_or(Vec3{});
       p.material = material_ref(entry, "material", s.materials);
       p.diameter_m = s.materials[p.material].diameter_m;
+      if (auto d = opt_number(entry, "diameter", "m")) {
+        p.diameter_m = positive(entry, "diameter", *d, "length in m");
+        const Material& m = s.materials[p.material];
+        if (!std::isnormal(m.mass_kg(p.diameter_m))) {
+          entry.fail_derived("diameter", material_keys(m.name, {"density"}),
+                             fmt::format("the particle mass, density * pi d^3 / 6 = {} kg, is not a usable number "
+                                         "(it over- or underflows a double)",
+                                         num(m.mass_kg(p.diameter_m))));
+        }
+      } else {
+        entry.put_default("diameter", Value(p.diameter_m));
+      }
+      p.angular_velocity_rad_per_s = opt_vec3(entry, "angular_velocity", "rad/s").value_or(Vec3{});
       p.prescribed = opt_bool(entry, "prescribed").value_or(false);
       if (p.prescribed && s.gravity_m_per_s2)
         entry.fail_derived("prescribed", {"gravity.acceleration"},
@@ -113,17 +141,21 @@ void read_particles(SceneBuild& b) {
     particles.fail("from_run_velocity", "goes with particles.from_run, which is not given");
   }
 
-  // Diameters of the particles.
+  // The particles' diameters, and the keys that set them (what sizes the neighbour cells).
   double d_min = std::numeric_limits<double>::infinity();
   double d_max = 0.0;
+  for (const ParticleSpec& p : s.particles) {
+    d_min = std::min(d_min, p.diameter_m);
+    d_max = std::max(d_max, p.diameter_m);
+  }
   {
     std::vector<bool> used(s.materials.size(), false);
     for (const auto& p : s.particles) used[p.material] = true;
     for (std::size_t i = 0; i < s.materials.size(); ++i) {
       if (!used[i]) continue;
       b.diameter_keys.push_back(material_keys(s.materials[i].name, {"diameter"}).front());
-      d_min = std::min(d_min, s.materials[i].diameter_m);
-      d_max = std::max(d_max, s.materials[i].diameter_m);
+      if (s.materials[i].diameter_min_m)
+        b.diameter_keys = joined(b.diameter_keys, material_keys(s.materials[i].name, {"diameter_min", "diameter_max"}));
     }
   }
   b.smallest_diameter_m = d_min;

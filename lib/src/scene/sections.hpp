@@ -12,6 +12,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dem/contact/law_catalog.hpp"
 #include "document.hpp"
 
 namespace dem::scene_reader {
@@ -57,9 +58,13 @@ std::uint32_t material_ref(const Node& n, std::string_view k, const std::vector<
 // The dotted keys `fields` of material `name`: what a derived check compares with.
 std::vector<std::string> material_keys(const std::string& name, std::initializer_list<const char*> fields);
 
-// [contact] (contact.cpp)
+// [contact] (contact.cpp; the tangential and rolling models in contact_models.cpp)
 Entries contact_schema();
 void read_contact(SceneBuild& b);
+Entries contact_model_schema();
+// [contact.NAME] (NAME: "tangential", "rolling"): model and the model's parameters, read by
+// the law catalog (dem/contact/law_catalog.hpp); model = "none" when the table is absent.
+ContactModelChoice read_contact_model(const Node& contact, std::string_view name, LawSlot slot);
 
 // [walls], [vibration] (walls.cpp)
 Entries walls_schema();
@@ -78,7 +83,8 @@ std::uint32_t agglomerate_material(const SceneBuild& b, const Node& agg);
 // particles.agglomerate.select and count (select = "nearest"): the `count` particles
 // (default: the `selected` ones the radius chose) nearest the centre particle, out of the
 // `available` of the lattice or the file (`of_what`); `limit_keys` are blamed for the limit.
-std::optional<Scene::NearestAgglomerate> read_nearest_selection(const Node& agg, std::uint32_t centre_id,
+std::optional<Scene::NearestAgglomerate> read_nearest_selection(const SceneBuild& b, const Node& agg,
+                                                                std::uint32_t centre_id,
                                                                 std::size_t selected, std::size_t available,
                                                                 const std::string& of_what,
                                                                 const std::vector<std::string>& limit_keys,

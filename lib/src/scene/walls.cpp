@@ -9,15 +9,100 @@ namespace dem::scene_reader {
 
 Entries walls_schema() {
   return {
-      {"walls", table({{"bottom", table({{"stiffness", leaf()}})}, {"top", table({{"z", leaf()}})}})},
+      {"walls", table({{"bottom", table({{"stiffness", leaf()},
+                                         {"normal", leaf()},
+                                         {"restitution", leaf()},
+                                         {"youngs_modulus", leaf()},
+                                         {"poisson_ratio", leaf()},
+                                         {"friction", leaf()}})},
+                       {"top", table({{"z", leaf()}})}})},
       {"vibration", table({{"frequency", leaf()},
                            {"phi", leaf()},
                            {"amplitude", leaf()},
                            {"phase", leaf()},
                            {"offset", leaf()},
-                           {"start", leaf()}})},
+                           {"start", leaf()},
+                           {"harmonics", array_of_tables({{"frequency", leaf()}, {"amplitude", leaf()}, {"phase", leaf()}})}})},
   };
 }
+
+namespace {
+
+// [walls.bottom]: its normal law (linear spring-dashpot of `stiffness`, or Hertz with the
+// wall's own elastic constants), its normal restitution, and whether the tangential and
+// rolling laws act at it.
+BottomWallSettings read_bottom_wall(const SceneBuild& b, const Node& bottom) {
+  const Scene& s = b.scene;
+  BottomWallSettings wall;
+  wall.normal = choice(bottom, "normal", {"linear_spring_dashpot", "hertz"}, "linear_spring_dashpot") == "hertz"
+                    ? NormalLawKind::hertz
+                    : NormalLawKind::linear_spring_dashpot;
+  const bool hertz = wall.normal == NormalLawKind::hertz;
+  if (hertz) {
+    if (bottom.has("stiffness"))
+      bottom.fail_derived("stiffness", {bottom.key("normal")},
+                          "given with walls.bottom.normal = \"hertz\", where it would be unused; remove it or set "
+                          "walls.bottom.normal = \"linear_spring_dashpot\"");
+  } else if (s.normal_law == NormalLawKind::hertz && !b.top.table("contact")->has("linear")) {
+    // No [contact.linear] to take the default from.
+    if (!bottom.has("stiffness"))
+      bottom.fail_derived("stiffness", {"contact.normal"},
+                          "missing: a linear wall needs its stiffness (N/m, > 0) when contact.normal = \"hertz\" "
+                          "and there is no [contact.linear] to take it from");
+    wall.stiffness_n_per_m =
+        positive(bottom, "stiffness", req_number(bottom, "stiffness", "N/m"), "stiffness in N/m");
+  } else {
+    wall.stiffness_n_per_m =
+        positive(bottom, "stiffness", number_or(bottom, "stiffness", "N/m", s.linear.stiffness_n_per_m),
+                 "stiffness in N/m");
+  }
+  wall.restitution = restitution(bottom, "restitution", number_or(bottom, "restitution", "", 1.0));
+  // The wall's elastic constants: for a Hertz wall (required), and for a tangential law that
+  // takes the wall's shear modulus (allowed whenever a tangential model is named).
+  const bool elastic_allowed = hertz || !s.tangential.is_none();
+  for (const char* k : {"youngs_modulus", "poisson_ratio"}) {
+    if (hertz && !bottom.has(k)) {
+      bottom.fail_derived(k, {bottom.key("normal")},
+                          fmt::format("missing: required when walls.bottom.normal = \"hertz\" ({})",
+                                      std::string_view(k) == "youngs_modulus" ? "Young's modulus in Pa, > 0"
+                                                                              : "-1 < nu < 0.5"));
+    }
+    if (!elastic_allowed && bottom.has(k)) {
+      bottom.fail_derived(k, {bottom.key("normal"), "contact.tangential.model"},
+                          "given on a linear wall without a tangential model, where it would be unused; set "
+                          "walls.bottom.normal = \"hertz\" or name a contact.tangential.model, or remove it");
+    }
+  }
+  if (auto youngs = opt_number(bottom, "youngs_modulus", "Pa"))
+    wall.youngs_modulus_pa = positive(bottom, "youngs_modulus", *youngs, "Young's modulus in Pa");
+  if (auto poisson = opt_number(bottom, "poisson_ratio", "")) {
+    require(*poisson > -1.0 && *poisson < 0.5, bottom, "poisson_ratio", "a Poisson ratio with -1 < nu < 0.5",
+            *poisson);
+    wall.poisson_ratio = *poisson;
+  }
+  wall.friction = opt_bool(bottom, "friction").value_or(true);
+  bottom.put_default("friction", Value(wall.friction));
+  return wall;
+}
+
+// [[vibration.harmonics]]: further sinusoids of the wall's motion.
+std::vector<Harmonic> read_harmonics(const SceneBuild& b, const Node& vib) {
+  std::vector<Harmonic> out;
+  Value* const list = vib.find("harmonics");
+  if (list == nullptr) return out;
+  Array& entries = list->as_array();
+  for (std::size_t e = 0; e < entries.size(); ++e) {
+    const Node entry{&b.rep, &entries[e], fmt::format("{}[{}]", vib.key("harmonics"), e)};
+    Harmonic h;
+    h.frequency_hz = positive(entry, "frequency", req_number(entry, "frequency", "Hz"), "frequency in Hz");
+    h.amplitude_m = non_negative(entry, "amplitude", req_number(entry, "amplitude", "m"), "amplitude in m");
+    h.phase_rad = number_or(entry, "phase", "rad", 0.0);
+    out.push_back(h);
+  }
+  return out;
+}
+
+}  // namespace
 
 void read_walls(SceneBuild& b) {
   Scene& s = b.scene;
@@ -27,13 +112,7 @@ void read_walls(SceneBuild& b) {
   for (const Material& m : s.materials) cohesive_flags.push_back(material_keys(m.name, {"cohesive"}).front());
 
   if (auto walls = top.table("walls")) {
-    if (auto bottom = walls->table("bottom")) {
-      BottomWallSettings wall;
-      wall.stiffness_n_per_m =
-          positive(*bottom, "stiffness", number_or(*bottom, "stiffness", "N/m", s.linear.stiffness_n_per_m),
-                   "stiffness in N/m");
-      s.bottom_wall = wall;
-    }
+    if (auto bottom = walls->table("bottom")) s.bottom_wall = read_bottom_wall(b, *bottom);
     if (auto topw = walls->table("top")) {
       s.top_wall = TopWallSettings{positive(*topw, "z", req_number(*topw, "z", "m"), "height in m")};
     }
@@ -80,7 +159,14 @@ void read_walls(SceneBuild& b) {
     }
     // start = "rest": the wall starts at rest at its lowest point, z_w(0) = 0, and never goes
     // below it (phase -pi/2, offset A); "moving": offset + A sin(2 pi f t + phase) as given.
-    if (choice(*vib, "start", {"moving", "rest"}, "moving") == "rest") {
+    const bool at_rest = choice(*vib, "start", {"moving", "rest"}, "moving") == "rest";
+    if (at_rest && vib->has("harmonics")) {
+      vib->fail_derived("harmonics", {vib->key("start")},
+                        "vibration.start = \"rest\" starts the paper's sinusoid at its lowest point; with "
+                        "[[vibration.harmonics]] give vibration.phase and vibration.offset (start = \"moving\")");
+    }
+    v.harmonics = read_harmonics(b, *vib);
+    if (at_rest) {
       for (const char* k : {"phase", "offset"})
         if (vib->has(k))
           vib->fail_derived(
@@ -99,22 +185,31 @@ void read_walls(SceneBuild& b) {
   // The keys that place the bottom wall: compared with the top wall and the particles.
   std::vector<std::string>& wall_keys = b.wall_keys;
   if (s.vibration) {
-    for (const char* k : {"frequency", "phi", "amplitude", "phase", "offset", "start"})
+    for (const char* k : {"frequency", "phi", "amplitude", "phase", "offset", "start", "harmonics"})
       wall_keys.push_back(join_key("vibration", k));
     if (s.vibration->phi)
       wall_keys = joined(wall_keys, material_keys(cohesive->name, {"diameter", "density", "surface_energy"}));
   }
-  b.wall_z0_m =
-      s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m * std::sin(s.vibration->phase_rad) : 0.0;
+  // z_w(0) = offset + A sin(phase) + sum_k A_k sin(phase_k); at most offset + A + sum_k A_k.
+  double highest = 0.0;
+  if (s.vibration) {
+    const VibrationSettings& v = *s.vibration;
+    b.wall_z0_m = v.offset_m + v.amplitude_m * std::sin(v.phase_rad);
+    highest = v.offset_m + v.amplitude_m;
+    for (const Harmonic& h : v.harmonics) {
+      b.wall_z0_m += h.amplitude_m * std::sin(h.phase_rad);
+      highest += h.amplitude_m;
+    }
+  }
   if (s.top_wall && s.bottom_wall) {
-    const double highest = s.vibration ? s.vibration->offset_m + s.vibration->amplitude_m : 0.0;
     auto walls = top.table("walls");
     const Node topw = *walls->table("top");
     if (!(s.top_wall->z_m > highest)) {
       topw.fail_derived("z", wall_keys,
                         fmt::format("expected a height above the highest bottom wall position {} m (vibration.offset + "
-                                    "amplitude), got walls.top.z = {}",
-                                    num(highest), num(s.top_wall->z_m)));
+                                    "amplitude{}), got walls.top.z = {}",
+                                    num(highest), s.vibration && !s.vibration->harmonics.empty() ? " + the harmonics' amplitudes" : "",
+                                    num(s.top_wall->z_m)));
     }
   }
 }
