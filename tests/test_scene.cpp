@@ -1438,6 +1438,16 @@ TEST_CASE("[[vibration.harmonics]]: further terms of the wall's motion") {
 
 namespace {
 
+dem::SceneError error_of_file(const std::string& path, const std::vector<std::string>& overrides) {
+  try {
+    (void)dem::load_scene_file(path, overrides);
+  } catch (const dem::SceneError& e) {
+    return e;
+  }
+  FAIL("expected a SceneError");
+  return dem::SceneError("", "", "");
+}
+
 // A jittered lattice with random speeds, of material bed (optionally polydisperse).
 std::string lattice_scene(const std::string& bed_extra) {
   return "[domain]\nx_length = 2.0e-3\ny_length = 2.0e-3\n\n[materials.bed]\ndiameter = 1.0e-4\ndensity = 1500.0\n" +
@@ -1550,4 +1560,60 @@ TEST_CASE("the neighbour grid's rule is the engine's (NeighborSearch::grid_shape
         dem::NeighborGridShape::Problem::too_many_cells_across);  // 90909^2 = 8.3e9 cells
   CHECK(dem::NeighborSearch::grid_shape(1e-1, 1e-1, 1e-5, 1e-6, 1.0).problem ==
         dem::NeighborGridShape::Problem::too_many_cells);  // 9090^2 x 90910 cells
+}
+
+TEST_CASE("particles.from_file: a LAMMPS atom of a polydisperse material keeps its diameter") {
+  const auto dir = scratch("poly_import");
+  std::string data = kLammpsData;
+  data.replace(data.find("2 1 0.0001 1500"), 15, "2 1 0.00011 1500");
+  data.replace(data.find("1 1 0.0001 1500"), 15, "1 1 0.00009 1500");
+  std::ofstream(dir / "bed.data") << data;
+  const std::vector<std::string> poly = {"materials.bed.diameter_min=0.8e-4", "materials.bed.diameter_max=1.2e-4"};
+  const dem::Scene s = dem::load_scene_file(import_scene(dir, "bed.data").string(), poly);
+  REQUIRE(s.particles.size() == 3);
+  CHECK(s.particles[0].diameter_m == 0.9e-4);  // atom 1
+  CHECK(s.particles[1].diameter_m == 1.1e-4);  // atom 2
+  CHECK(s.particles[2].diameter_m == 1.0e-4);  // atom 3, of the monodisperse agglomerate material
+  // Without the distribution the file's sizes are refused, as before.
+  try {
+    (void)dem::load_scene_file(import_scene(dir, "bed.data").string());
+    FAIL("expected a SceneError");
+  } catch (const dem::SceneError& e) {
+    CHECK(e.key() == "particles.from_file");
+    CHECK(contains(e.reason(), "atom 2 (type 1) has diameter 0.00011 m, material bed has 0.0001 m"));  // the first line
+  }
+  // Outside the material's range.
+  try {
+    (void)dem::load_scene_file(import_scene(dir, "bed.data").string(),
+                               {"materials.bed.diameter_min=0.95e-4", "materials.bed.diameter_max=1.2e-4"});
+    FAIL("expected a SceneError");
+  } catch (const dem::SceneError& e) {
+    CHECK(e.key() == "particles.from_file");
+    CHECK(contains(e.reason(), "outside material bed's diameter_min 9.5e-05 m to diameter_max 0.00012 m"));
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("a polydisperse bed with the paper's agglomerate") {
+  const std::vector<std::string> poly = {"materials.bed.diameter_min=0.9e-4", "materials.bed.diameter_max=1.1e-4"};
+  const dem::Scene s = dem::load_scene_file(paper_path(), poly);
+  std::size_t drawn = 0;
+  for (const dem::ParticleSpec& p : s.particles) {
+    if (s.materials[p.material].name == "agglomerate") {
+      CHECK(p.diameter_m == s.materials[p.material].diameter_m);  // the radius selection: its material's
+    } else {
+      CHECK(p.diameter_m >= 0.9e-4);
+      CHECK(p.diameter_m <= 1.1e-4);
+      drawn += p.diameter_m != 1e-4 ? 1 : 0;
+    }
+  }
+  CHECK(count_material(s, "agglomerate") == 33);
+  CHECK(drawn == s.particles.size() - 33);
+  SUBCASE("select = \"nearest\" needs equal distributions") {
+    std::vector<std::string> nearest = poly;
+    nearest.push_back("particles.agglomerate.select=nearest");
+    const auto e = error_of_file(paper_path(), nearest);
+    CHECK(e.key() == "particles.agglomerate.select");
+    CHECK(contains(e.reason(), "the same diameter, diameter_min and diameter_max"));
+  }
 }

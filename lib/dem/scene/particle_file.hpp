@@ -2,7 +2,8 @@
 // Particles imported from a file (the scene key particles.from_file, docs/scene.md): a CSV
 // table with a header naming its columns, or a LAMMPS data file of atom style sphere (as
 // LAMMPS's write_data writes it, units si). The reader checks the file's own structure
-// (numbers, columns, counts, ids, types, the materials' diameter and density); the scene
+// (numbers, columns, counts, ids, types, the materials' diameter and density; an atom of a
+// polydisperse material keeps its own diameter, within the material's range); the scene
 // loader checks the particles against the scene (box, walls, limits).
 #include <cstddef>
 #include <cstdint>

@@ -25,6 +25,7 @@
 namespace dem {
 
 namespace scene_reader {
+namespace {
 
 // Every key a scene may have, in the order of the resolved text.
 const Schema& scene_schema() {
@@ -38,8 +39,6 @@ const Schema& scene_schema() {
   }();
   return schema;
 }
-
-namespace {
 
 void read_description(const SceneBuild& b) {
   if (!b.top.has("description")) return;
@@ -118,12 +117,11 @@ std::string read_scene_text(const std::string& path) {
 
 }  // namespace scene_reader
 
-using namespace scene_reader;
-
 // ------------------------------------------------------------------------------------------
 
 Scene load_scene_text(const std::string& toml_text, const std::string& display_name,
                       const std::vector<std::string>& overrides) {
+  using namespace scene_reader;
   Reporter rep(display_name);
   check_text(toml_text, display_name);
   Value root;
@@ -153,7 +151,7 @@ Scene load_scene_text(const std::string& toml_text, const std::string& display_n
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
-  Scene scene = load_scene_text(read_scene_text(path), path, overrides);
+  Scene scene = load_scene_text(scene_reader::read_scene_text(path), path, overrides);
   if (scene.initial_state_path) {
     import_initial_state(scene, *scene.initial_state_path);
     select_nearest_agglomerate(scene);
