@@ -55,7 +55,21 @@ inline void add_cohesion(Scene& s, JkrDamping damping, RuptureCriterion rupture 
   s.jkr = jkr;
 }
 
-inline ParticleSpec particle(Vec3 x, Vec3 v = {}, std::uint32_t material = 0) { return {x, v, material, false}; }
+// diameter_m 0: these scenes give no per-particle size (the engine sizes particles by material).
+inline ParticleSpec particle(Vec3 x, Vec3 v = {}, std::uint32_t material = 0) {
+  ParticleSpec p;
+  p.position_m = x;
+  p.velocity_m_per_s = v;
+  p.material = material;
+  return p;
+}
+
+// A linear bottom wall of stiffness k (the other settings at their defaults).
+inline BottomWallSettings linear_wall(double stiffness_n_per_m) {
+  BottomWallSettings w;
+  w.stiffness_n_per_m = stiffness_n_per_m;
+  return w;
+}
 
 // Two equal particles on the x axis approaching head-on with relative speed v_rel, with a
 // gap between their surfaces.

@@ -100,7 +100,7 @@ TEST_CASE("ARKODE reference: elastic bounce on the wall at rest, with gravity") 
   const double v0 = 0.1, drop = 1e-7;  // downward speed (m/s) at a surface height of 0.1 um
   Scene scene = empty_box();
   scene.gravity_m_per_s2 = g;
-  scene.bottom_wall = BottomWallSettings{k};
+  scene.bottom_wall = linear_wall(k);
   scene.particles = {particle({1e-3, 1e-3, kRadius + drop}, {0.0, 0.0, -v0})};
   ArkodeReference ref(scene);
   const double e0 = ref.mechanical_energy();
@@ -294,7 +294,7 @@ TEST_CASE("ARKODE reference: exactly simultaneous wall contacts are applied toge
   // root functions are equal bit for bit, so ARKODE reports the three roots at one time.
   Scene scene = empty_box();
   scene.gravity_m_per_s2 = 9.81;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   for (int i = 0; i < 3; ++i)
     scene.particles.push_back(particle({(2.0 + 3.0 * i) * kDiameter, 1e-3, kRadius + 1e-7}, {0.0, 0.0, -0.1}));
   ArkodeReference ref(scene);
@@ -359,7 +359,7 @@ TEST_CASE("ARKODE reference: a late event is located far below ARKODE's own root
   const double drop = 0.5 * g * t_fall * t_fall;
   Scene scene = empty_box();
   scene.gravity_m_per_s2 = g;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   scene.particles = {particle({1e-3, 1e-3, kRadius + drop})};
   ArkodeReference ref(scene);
   ref.advance_to(1.001e-2);

@@ -30,7 +30,7 @@ double wall_particle_energy(const System& sys) {
 Scene particle_over_wall(double height_of_surface_m, double vz) {
   Scene scene = empty_box();
   scene.gravity_m_per_s2 = 9.81;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   scene.particles = {particle({1e-3, 1e-3, kRadius + height_of_surface_m}, {0.0, 0.0, vz})};
   return scene;
 }

@@ -345,7 +345,7 @@ TEST_CASE_TEMPLATE("hard case d: a small bed on the wall vibrated at Gamma = 60"
   scene.x_length_m = 8.0 * kDiameter;
   scene.y_length_m = 8.0 * kDiameter;
   scene.gravity_m_per_s2 = kG;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   VibrationSettings vibration;
   vibration.frequency_hz = f;
   vibration.amplitude_m = amplitude;
@@ -420,7 +420,7 @@ TEST_CASE_TEMPLATE("hard case e: a column of 1000 particles resting on the wall 
   scene.x_length_m = 4.0 * kDiameter;
   scene.y_length_m = 4.0 * kDiameter;
   scene.gravity_m_per_s2 = kG;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   for (int i = 0; i < n; ++i) scene.particles.push_back(particle({2.0 * kDiameter, 2.0 * kDiameter, kRadius + i * kDiameter}));
   scene.end_time_s = kColumnTime;
   scene = with_integrator<K>(scene);
@@ -524,7 +524,7 @@ TEST_CASE_TEMPLATE("hard case f: an elastic gas between the walls conserves ener
   Scene scene = empty_box(1.0);
   scene.x_length_m = 10.0 * kDiameter;
   scene.y_length_m = 10.0 * kDiameter;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   scene.top_wall = TopWallSettings{10.0 * kDiameter};
   std::mt19937_64 rng(2024);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);

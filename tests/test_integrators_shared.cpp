@@ -87,7 +87,7 @@ TEST_CASE_TEMPLATE("a particle bouncing on the elastic wall at rest keeps its en
   const double drop = 0.1 * kDiameter;
   Scene scene = empty_box();
   scene.gravity_m_per_s2 = 9.81;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = linear_wall(paper_stiffness());
   scene.particles = {particle({1e-3, 1e-3, kRadius + drop})};
   // The paper's step, as in test_dynamics. The scene's default, t_c/50 of the wall contact
   // (4.49e-8 s), makes the contact last a whole number of steps; its entry and exit errors
