@@ -63,7 +63,8 @@ ContactModelChoice read_contact_model(const Node& contact, std::string_view name
   const LawInfo* law = find_law(slot, c.model);
   if (law == nullptr) t.fail("model", fmt::format("model {} is not in the law catalog", quoted_string(c.model)));
   // A key of another model: refused, naming the chosen model's keys.
-  for (const auto& [k, value] : t.v->as_table()) {
+  for (const auto& entry : t.v->as_table()) {
+    const std::string& k = entry.first;  // (a structured binding: clang 14 cannot capture it)
     if (k == "model") continue;
     const bool declared = std::any_of(law->parameters.begin(), law->parameters.end(),
                                       [&](const LawParameter& p) { return p.key == k; });
