@@ -22,6 +22,8 @@ struct LawParameter {
 
 inline constexpr double kRequired = std::numeric_limits<double>::quiet_NaN();
 inline constexpr double kUnbounded = std::numeric_limits<double>::infinity();
+// A `lowest` for "> 0": the smallest normal double (the scene reader shows it as "> 0").
+inline constexpr double kPositive = std::numeric_limits<double>::min();
 
 // Which part of a contact a law models.
 enum class LawSlot { tangential, rolling };

@@ -19,7 +19,7 @@ class LinearCoulomb {
   static constexpr std::string_view kSummary = "linear spring-dashpot with a Coulomb limit (Cundall & Strack 1979)";
   static constexpr std::array<LawParameter, 3> kParameters{{
       {"friction", "1", kRequired, 0.0, kUnbounded, "Coulomb friction coefficient mu"},
-      {"stiffness", "N/m", kRequired, 0.0, kUnbounded, "tangential spring stiffness k_t"},
+      {"stiffness", "N/m", kRequired, kPositive, kUnbounded, "tangential spring stiffness k_t"},
       {"damping", "kg/s", 0.0, 0.0, kUnbounded, "tangential dashpot gamma_t"},
   }};
   static constexpr bool kActive = true;

@@ -20,7 +20,7 @@ class RollingSds {
   static constexpr std::string_view kName = "sds";
   static constexpr std::string_view kSummary = "rolling spring-dashpot-slider (LAMMPS rolling sds)";
   static constexpr std::array<LawParameter, 3> kParameters{{
-      {"stiffness", "N/m", kRequired, 0.0, kUnbounded, "rolling spring stiffness k_r"},
+      {"stiffness", "N/m", kRequired, kPositive, kUnbounded, "rolling spring stiffness k_r"},
       {"damping", "kg/s", 0.0, 0.0, kUnbounded, "rolling dashpot gamma_r"},
       {"friction", "1", kRequired, 0.0, kUnbounded, "rolling friction coefficient mu_r"},
   }};
