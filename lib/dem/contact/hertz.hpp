@@ -10,6 +10,7 @@
 // t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) and reaches delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5)
 // and F_max = (4/3) E* sqrt(R*) delta_max^(3/2) (Johnson 1985, sec. 11.4; the Chung & Ooi 2011
 // benchmarks, tests/test_impact_benchmarks.cpp).
+#include <algorithm>
 #include <cmath>
 #include <string_view>
 
@@ -56,7 +57,7 @@ class Hertz {
   }
   NormalForce evaluate(History&, double overlap_m, double normal_velocity_m_per_s) const {
     const double f = normal_force(overlap_m, normal_velocity_m_per_s);
-    return {f, BondTransition::none, std::abs(f), true};
+    return {f, BondTransition::none, std::abs(f), true, std::sqrt(params_.effective_radius_m * std::max(0.0, overlap_m))};
   }
   bool in_contact(const History&, double overlap_m) const { return overlap_m > 0.0; }
   // (8/15) E* sqrt(R*) delta^(5/2)

@@ -214,7 +214,7 @@ class HertzJkr {
     const double a = contact_radius(overlap_m);
     const double elastic = elastic_force_at_radius(a);
     return {elastic - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s, BondTransition::none,
-            std::abs(elastic + 2.0 * pull_off_force()), true};
+            std::abs(elastic + 2.0 * pull_off_force()), true, a};
   }
   // Would an unbonded pair at this overlap form a bond (touch)?
   bool touches(double overlap_m) const { return overlap_m >= -touch_tolerance_m_; }
