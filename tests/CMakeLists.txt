@@ -11,6 +11,10 @@ endfunction()
 
 dem_add_test(test_bond_network test_main.cpp test_bond_network.cpp)
 dem_add_test(test_contact_laws test_main.cpp test_contact_laws.cpp)
+# The Chung & Ooi (2011) impact benchmarks against analytic solutions.
+dem_add_test(test_impact_benchmarks test_main.cpp test_impact_benchmarks.cpp)
+# A sphere rolling on the wall against the sds rolling resistance.
+dem_add_test(test_rolling test_main.cpp test_rolling.cpp)
 dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
 dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.cpp)
 dem_add_test(test_scene test_main.cpp test_scene.cpp)
