@@ -51,6 +51,7 @@
 #include <vector>
 
 #include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/scene/scene_loader.hpp"
 #include "impact_runs.hpp"
 
 using namespace dem;
@@ -70,15 +71,30 @@ const ImpactMaterial kCopper{"copper", 0.10, 8900.0, 1.2e11, 0.35};
 
 double relative_error(double measured, double exact) { return std::abs(measured / exact - 1.0); }
 
+// Mindlin's no-slip spring, k_t = 8 G* a (dem/contact/mindlin_no_slip.hpp); e_t: its dashpot.
+ContactModelChoice mindlin(double friction, double restitution = 1.0) {
+  return {"mindlin", {{"friction", friction}, {"restitution", restitution}}};
+}
+
 // A tangential law of the benchmarks by name, at friction mu, for a normal stiffness scale
 // k_n (linear_coulomb: k_t = (2/7) k_n, the LAMMPS default ratio; see the sticking solution).
 struct TangentialCase {
   const char* name;
   ContactModelChoice (*make)(double friction, double normal_stiffness);
 };
+// Whether the tangential spring outruns the friction limit at touch, so that a contact beyond
+// the transition slides at the limit from its first step: linear_coulomb's k_t v_c t against
+// a normal force growing like t (linear, tan(theta) > 3.5 mu) or t^(3/2) (Hertz); mindlin's
+// 8 G* a v_c t grows like t^(3/2), as fast as Hertz's force (ratio 6 G* tan(theta) / (mu E*),
+// above 1 beyond the transition) but slower than the linear law's, so linear + mindlin sticks
+// at first and its friction impulse falls short of mu J (measured: by 1e-6 to 8e-6).
+bool slides_from_touch(NormalLawKind normal, const TangentialCase& t) {
+  return !(normal == NormalLawKind::linear_spring_dashpot && std::string(t.name) == "mindlin");
+}
 const std::vector<TangentialCase> kTangentialLaws{
     {"none", [](double, double) { return no_tangential(); }},
     {"linear_coulomb", [](double mu, double k_n) { return linear_coulomb(mu, 2.0 / 7.0 * k_n); }},
+    {"mindlin", [](double mu, double) { return mindlin(mu); }},
 };
 
 std::string law_name(NormalLawKind k) { return k == NormalLawKind::hertz ? "hertz" : "linear"; }
@@ -343,7 +359,7 @@ TEST_CASE("Chung & Ooi test 4: oblique impact on a wall, 0-80 degrees: sliding, 
         CHECK(std::abs(o.slip_change) <= 3.5 * mu * o.absolute_impulse / m * (1.0 + 1e-12));
         // The impulse solution: gross sliding for any law beyond the rigid-body transition,
         // and for linear + linear_coulomb beyond the sticking limit (header).
-        if (angle > sliding_limit || (exact_sticking && angle > sticking_limit)) {
+        if ((angle > sliding_limit && slides_from_touch(normal, t)) || (exact_sticking && angle > sticking_limit)) {
           // The identities of the steps, to round-off (1e-10 relative).
           CHECK(relative_error((1.0 - o.tangential_restitution) * vt, mu * o.absolute_impulse / m) < 1e-10);
           CHECK(relative_error(r * o.spin, 2.5 * mu * o.absolute_impulse / m) < 1e-10);
@@ -448,7 +464,7 @@ TEST_CASE("Chung & Ooi test 6: impact with initial spin on a wall") {
             // J in closed form (1e-4: the first-order dashpot error at 2000 steps, test 3).
             CHECK(relative_error(j, linear_absolute_impulse(k, gamma, m, vn)) < 1e-4);
           }
-          if (e == 1.0 && (beyond_transition || (closed_form && r * w0 > 3.5 * mu * vn))) {
+          if (e == 1.0 && ((beyond_transition && slides_from_touch(normal, t)) || (closed_form && r * w0 > 3.5 * mu * vn))) {
             // Sliding at the limit throughout: v_x' = mu J / m, w' = w0 - (5/2) mu J / (m R), to round-off.
             CHECK(relative_error(v.x, mu * j / m) < 1e-10);
             CHECK(relative_error(w0 - w.y, 2.5 * mu * j / (m * r)) < 1e-10);
@@ -511,7 +527,8 @@ TEST_CASE("Chung & Ooi test 7: oblique impact of two spinning spheres") {
             CHECK(std::abs(o.angular_velocity[0].z - o.angular_velocity[1].z) < 1e-12 * w0);
             // The spin change is R |F_t| / I about z however the normal turns: bounded by mu J.
             CHECK(w0 - o.angular_velocity[0].z <= 2.5 * mu * j / (m * r) * (1.0 + 1e-12));
-            if (e == 1.0 && (beyond_transition || (closed_form && 2.0 * w0 * r > 3.5 * mu * v_rel))) {
+            if (e == 1.0 && ((beyond_transition && slides_from_touch(normal, t)) ||
+                             (closed_form && 2.0 * w0 * r > 3.5 * mu * v_rel))) {
               // Sliding at the limit throughout. The spins: exact to round-off.
               CHECK(relative_error(w0 - o.angular_velocity[0].z, 2.5 * mu * j / (m * r)) < 1e-10);
               // The tangential velocities: the normal turns by an angle phi (the centres'
@@ -536,4 +553,125 @@ TEST_CASE("Chung & Ooi test 7: oblique impact of two spinning spheres") {
       }
     }
   }
+}
+
+// ---------------------------------------------------------------------------------------
+// Hertz + mindlin against Maw, Barber & Fawcett (1976), in their normalised variables
+// (Chung & Ooi 2011; Di Renzo & Di Maio 2004; Thornton et al. 2013):
+//   Psi_1 = 2 (1 - nu) / (mu (2 - nu)) tan(theta)           (incident, v_t / v_n)
+//   Psi_2 = 2 (1 - nu) / (mu (2 - nu)) v_c' / v_n            (rebound, the contact point)
+//   chi   = (1 - nu) / (2 - nu) (1 + 1/K^2),  K^2 = 2/5 (solid sphere): chi = 3.5 (1 - nu)/(2 - nu)
+// What is exact:
+// - gross sliding, Psi_1 >= 4 chi (tan(theta) >= 7 mu): Psi_2 = Psi_1 - 4 chi (the impulse
+//   solution of the header in these variables);
+// - for all Psi_1: Psi_1 - 4 chi <= Psi_2 (the friction impulse is at most mu J);
+// - the normalisation itself: Psi_2 is a function of Psi_1 and nu only. Proof: with delta =
+//   A x, t = T tau as in test 3 and xi = mu A z, the tangential equation (2m/7) xi'' = -8 G* a xi
+//   becomes z'' = -21 G*/E* sqrt(x) z, the limit |8 G* a xi| <= mu F_n becomes |z| <= E*/(6 G*) x,
+//   z'(0) = v_t / (mu v_n), and G*/E* = (1 - nu) / (2 (2 - nu)) on a rigid plane: mu, V, R, E
+//   and rho drop out. A step of the same fraction of t_c gives the same discrete map, so two
+//   impacts at the same Psi_1 and nu agree to round-off (1e-9).
+// - the small-angle limit: as Psi_1 -> 0 the spring sticks (but for a slip at separation
+//   that vanishes with Psi_1), so Psi_2 / Psi_1 -> z'(end) of the no-slip equations above, a
+//   number of nu alone; computed here by an independent integration of those two equations
+//   (mbf_no_slip_ratio: 1.0135 at nu = 0.23: the contact point leaves at almost its incident
+//   tangential velocity, the spring having run through about one period).
+// What is not: MBF's curve between the limits comes from their numerical solution (with
+// micro-slip, which the no-slip spring does not model); it has no closed form. Checked of it
+// only its qualitative shape, as in MBF's, Kharaz et al.'s (2001) and Chung & Ooi's figures:
+// Psi_2 > 0 at small Psi_1 (the rebound angle keeps the incident sign), Psi_2 < 0 from
+// Psi_1 = 2 up to the sliding branch (the contact point reverses).
+// ---------------------------------------------------------------------------------------
+
+namespace {
+
+struct Normalised {
+  double psi1, psi2;
+};
+
+// Psi_2 / Psi_1 of the no-slip equations x'' = -x^(3/2), z'' = -21 (G*/E*) sqrt(x) z,
+// x(0) = z(0) = 0, x'(0) = z'(0) = 1, until x returns to 0: velocity Verlet at 1e-5 of the
+// normal time scale (an independent code path; second order, error below 1e-8).
+double mbf_no_slip_ratio(double nu) {
+  const double c = 21.0 * (1.0 - nu) / (2.0 * (2.0 - nu));
+  const double h = 1e-5;
+  double x = 0.0, v = 1.0, z = 0.0, w = 1.0;
+  auto ax = [](double q) { return -std::pow(std::max(q, 0.0), 1.5); };
+  auto az = [c](double q, double y) { return -c * std::sqrt(std::max(q, 0.0)) * y; };
+  double a = ax(x), b = az(x, z);
+  for (long k = 0;; ++k) {
+    v += 0.5 * h * a, w += 0.5 * h * b;
+    x += h * v, z += h * w;
+    a = ax(x), b = az(x, z);
+    v += 0.5 * h * a, w += 0.5 * h * b;
+    if (x < 0.0 && k > 10) return w;
+  }
+}
+
+Normalised mbf_impact(const ImpactMaterial& mat, double mu, double speed, double psi1, int steps, double e_t = 1.0) {
+  const double nu = mat.poisson_ratio, scale = 2.0 * (1.0 - nu) / (mu * (2.0 - nu));
+  const double theta = std::atan(psi1 / scale);
+  const double vn = speed * std::cos(theta);
+  const ImpactSetup s{mat, NormalLawKind::hertz, 0.0, 1.0, mindlin(mu, e_t), {}, {}};
+  const double t_c = hertz_impact(wall_modulus(mat), mat.radius_m, mat.mass_kg(), vn).contact_time_s;
+  const ObliqueOutcome o = oblique_impact(s, speed, theta * 180.0 / std::numbers::pi, steps, t_c);
+  return {psi1, scale * (o.slip_change + speed * std::sin(theta)) / vn};
+}
+
+}  // namespace
+
+TEST_CASE("Hertz + mindlin against Maw, Barber & Fawcett: the sliding branch, the bound, the normalisation") {
+  const ImpactMaterial mat = kAluminiumOxide;
+  const double mu = 0.092, nu = mat.poisson_ratio;
+  const double chi = 3.5 * (1.0 - nu) / (2.0 - nu);
+  // A second impact with the same nu and everything else different: E, rho, R, mu and V.
+  const ImpactMaterial other{"other", 0.01, 1500.0, 2.0e9, nu};
+  MESSAGE("nu = " << nu << ", 4 chi = " << 4.0 * chi);
+  for (double psi1 : {0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 14.0, 20.0}) {
+    CAPTURE(psi1);
+    const Normalised a = mbf_impact(mat, mu, 3.9, psi1, 2000);
+    const Normalised b = mbf_impact(other, 0.3, 1.0, psi1, 2000);
+    std::printf("MBF Hertz + mindlin: Psi_1 %6.3f: Psi_2 %9.5f (other material, mu, V: %9.5f); sliding line Psi_1 - 4 chi "
+                "%9.5f\n",
+                psi1, a.psi2, b.psi2, psi1 - 4.0 * chi);
+    CHECK(std::abs(a.psi2 - b.psi2) < 1e-9 * std::max(1.0, std::abs(a.psi2)));
+    // The bound, to round-off.
+    CHECK(a.psi2 >= psi1 - 4.0 * chi - 1e-9 * psi1);
+    // The sliding branch (the elastic tolerance 1e-4 of J, times 4 chi).
+    if (psi1 >= 4.0 * chi) CHECK(std::abs(a.psi2 - (psi1 - 4.0 * chi)) < 1e-4 * 4.0 * chi);
+    // The shape (qualitative).
+    if (psi1 <= 1.0) CHECK(a.psi2 > 0.0);
+    if (psi1 >= 2.0 && psi1 < 4.0 * chi) CHECK(a.psi2 < 0.0);
+  }
+  // The small-angle limit. Tolerance 1e-3 at 2000 steps per contact: the step's error, which
+  // is first order here (measured 3.5e-4 at 2000 steps, 9e-5 at 8000; checked: at 4 times
+  // the steps at most half the error); the slip at separation is below that at these Psi_1
+  // (the ratio is the same at 0.01 and 0.1).
+  const double ratio = mbf_no_slip_ratio(nu);
+  for (double psi1 : {0.01, 0.1}) {
+    const Normalised a = mbf_impact(mat, mu, 3.9, psi1, 2000);
+    const Normalised fine = mbf_impact(mat, mu, 3.9, psi1, 8000);
+    MESSAGE("Psi_1 " << psi1 << ": Psi_2 / Psi_1 = " << a.psi2 / psi1 << " (8000 steps: " << fine.psi2 / psi1
+                     << "), no-slip limit " << ratio);
+    CHECK(std::abs(a.psi2 / psi1 - ratio) < 1e-3);
+    CHECK(std::abs(fine.psi2 / psi1 - ratio) <= 0.5 * std::abs(a.psi2 / psi1 - ratio));
+  }
+}
+
+TEST_CASE("mindlin: the dashpot damps the tangential rebound; a body without elastic constants is refused") {
+  // At a small angle (sticking, reversal) the restitution parameter's dashpot takes energy
+  // out of the tangential oscillation: |Psi_2| is smaller with e_t = 0.5 than without.
+  const Normalised undamped = mbf_impact(kAluminiumOxide, 0.092, 3.9, 0.5, 2000);
+  const Normalised damped = mbf_impact(kAluminiumOxide, 0.092, 3.9, 0.5, 2000, 0.5);
+  MESSAGE("Psi_1 0.5: Psi_2 " << undamped.psi2 << " undamped, " << damped.psi2 << " with e_t = 0.5");
+  CHECK(std::abs(damped.psi2) < std::abs(undamped.psi2));
+
+  // G* needs E and nu of both bodies: a wall without youngs_modulus is refused, naming the bodies.
+  ImpactSetup s{kAluminiumOxide, NormalLawKind::linear_spring_dashpot, 1e6, 1.0, mindlin(0.3), {}, {}};
+  Scene scene = impact_scene(s);
+  BottomWallSettings wall;
+  wall.stiffness_n_per_m = 1e6;
+  scene.bottom_wall = wall;
+  scene.particles = {ParticleSpec{{0.05, 0.05, 0.01}, {}, 0, false}};
+  CHECK_THROWS_WITH_AS(System{scene}, doctest::Contains("material aluminium_oxide and the bottom wall"), SceneError);
 }

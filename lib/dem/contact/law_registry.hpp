@@ -10,6 +10,7 @@
 #include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_coulomb.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/contact/mindlin_no_slip.hpp"
 #include "dem/contact/no_tangential.hpp"
 #include "dem/contact/rolling_sds.hpp"
 
@@ -25,6 +26,7 @@ using NormalLaws = LawList<LinearSpringDashpot, Hertz, HertzJkr>;
 // Tangential laws ([contact.tangential] model), one per line.
 using TangentialLaws = LawList<
     NoTangential,
+    MindlinNoSlip,
     LinearCoulomb>;
 
 // Rolling-resistance laws ([contact.rolling] model), one per line.
