@@ -14,10 +14,11 @@
 // What is exact and what is not (every tolerance below says which):
 // - normal impact: Hertz theory (undamped) and the linear oscillator's closed form are exact;
 //   the measured values differ from them by the step's discretisation error only.
-// - in gross sliding (the contact point slides one way throughout) F_t = mu |F_n| at every
-//   step, so v_t' - v_t = -mu J / m and R w' = (5/2) mu J / m with J the integral of |F_n| dt
+// - sliding at the limit (the tangential force is mu |F_n| at every step, one way): then
+//   v_t' - v_t = -mu J / m and R w' = (5/2) mu J / m on a wall, with J the integral of |F_n| dt
 //   the steps applied (impact_runs.hpp): an identity of the discrete steps, exact to
-//   round-off for any normal law and step. J itself is
+//   round-off for any normal law and step (between two spheres the spins are exact; the
+//   velocities feel the normal's turn during the contact, bounded in test 7). J itself is
 //   m* (1 + e) v_n when F_n >= 0 throughout (elastic contacts); a dashpot pulls at the end of
 //   a damped contact, and then J = m* (v + 2 u_peak - e v) (u_peak: the largest separating
 //   speed), which has a closed form for the linear law (linear_absolute_impulse below).
