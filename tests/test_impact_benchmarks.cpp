@@ -45,12 +45,15 @@
 //   centre, the tangential one acts at the lever R), and |v_c' - v_c| <= (7/2) mu J / m.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 #include <string>
 #include <vector>
 
+#include "dem/contact/hertz_jkr.hpp"
 #include "dem/contact/linear_spring_dashpot.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "impact_runs.hpp"
@@ -202,6 +205,29 @@ TEST_CASE("Chung & Ooi test 2: elastic normal impact of a sphere on a rigid plan
 
 namespace {
 
+// The restitution of x'' = -x^(3/2) - sqrt(5) beta(e) x^(1/4) x', x(0) = 0, x'(0) = 1 (test 3,
+// (a)), damping scaled by `factor`: classical RK4 at `steps` steps over 5 time units (the
+// contacts here last 3.2 to 4.4), the crossing of x = 0 taken at the step's end.
+double tsuji_restitution_rk4(double e, double factor, int steps) {
+  const double c = std::sqrt(5.0) * tsuji_beta_for_restitution(e) * factor;
+  auto accel = [c](double x, double v) {
+    const double p = std::max(x, 0.0);
+    return -p * std::sqrt(p) - c * std::sqrt(std::sqrt(p)) * v;
+  };
+  const double h = 5.0 / steps;
+  double x = 0.0, v = 1.0;
+  for (int k = 0; k < steps; ++k) {
+    const double k1x = v, k1v = accel(x, v);
+    const double k2x = v + 0.5 * h * k1v, k2v = accel(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
+    const double k3x = v + 0.5 * h * k2v, k3v = accel(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
+    const double k4x = v + h * k3v, k4v = accel(x + h * k3x, v + h * k3v);
+    x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+    v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    if (x < 0.0 && k > 10) return -v;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
 double measured_restitution(const ImpactSetup& s, double speed, int steps_per_contact, double t_c) {
   const ImpactOutcome o = wall_impact(s, speed, 0.0, {}, t_c / steps_per_contact);
   return o.velocity[0].z / speed;
@@ -252,11 +278,14 @@ TEST_CASE("Chung & Ooi test 3, Hertz with Tsuji damping: what the mapping e -> b
   //     sqrt(1 - x^(5/2)) dx = 2 c v delta_max^(5/4) pi/5 = pi beta m v^2, so 1 - e = pi beta
   //     + O(beta^2), the linear mapping's small-damping limit.
   // (c) Measured, not derived here: the mapping is exact at every e, to the resolution of
-  //     the test. The step's error is first order (the dashpot at the half-step velocity;
-  //     measured at most 1e-4 at 2000 steps per contact, e = 0.2 to 0.9), so at 20000 steps it
-  //     is at most 1e-5: tolerance 2e-5. (An independent RK4 integration of the
-  //     dimensionless equation above, 1e5 steps, agrees: |e - e_target| below 1e-7 at e = 0.2,
-  //     0.5, 0.9, while 10 % more damping gives e = 0.162, 0.465, 0.891.)
+  //     the test. In the engine: the step's error is first order (the dashpot at the
+  //     half-step velocity; measured at most 1e-4 at 2000 steps per contact, e = 0.2 to 0.9),
+  //     so at 20000 steps it is at most 1e-5: tolerance 2e-5. Independently of the engine:
+  //     classical RK4 on the dimensionless equation of (a) (tsuji_restitution_rk4), whose
+  //     error is set by the x^(1/4) at touch and the crossing's step, not by the order
+  //     (measured at 4e5 steps: 3e-8 at e = 0.2, 7e-9 at 0.5, 9e-10 at 0.9): tolerance 1e-7.
+  //     The same integration with 10 % more damping gives e = 0.162, 0.465, 0.891, so the
+  //     check resolves the mapping.
   const double v = 3.9;
   auto setup = [](const ImpactMaterial& mat, double e) {
     return ImpactSetup{mat, NormalLawKind::hertz, 0.0, e, {}, {}, {}};
@@ -284,6 +313,13 @@ TEST_CASE("Chung & Ooi test 3, Hertz with Tsuji damping: what the mapping e -> b
                                     << coarse - e << "), " << fine << " at 20000 (" << fine - e << ")");
     CHECK(std::abs(coarse - e) < 1e-4);
     CHECK(std::abs(fine - e) < 2e-5);
+  }
+  for (double e : {0.2, 0.5, 0.9}) {
+    const double rk4 = tsuji_restitution_rk4(e, 1.0, 400000);
+    const double more_damping = tsuji_restitution_rk4(e, 1.1, 400000);
+    MESSAGE("Tsuji equation by RK4: e_target " << e << " -> e = " << rk4 << " (e - e_target " << rk4 - e
+                                               << "); with 10 % more damping e = " << more_damping);
+    CHECK(std::abs(rk4 - e) < 1e-7);
   }
 }
 
