@@ -113,6 +113,20 @@ add_test(NAME study_breakage_check
                  ${DEM_BREAKAGE_SERIAL_DIR})
 # After the resume, which rewrites the kinetics files in the same folder.
 set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study DEPENDS study_breakage_resume)
+# The study on the paper's scene with friction 0.3 and rolling friction 0.01 (issue 10: it
+# runs; no claim about the numbers), two replicas of the perturbed protocol at phi = 17 over
+# 0.02 periods. Release only (6 s there).
+if(NOT DEM_SANITIZE)
+  set(DEM_FRICTION_STUDY_DIR ${CMAKE_CURRENT_BINARY_DIR}/breakage_friction)
+  add_test(NAME study_breakage_friction_clean COMMAND ${CMAKE_COMMAND} -E rm -rf ${DEM_FRICTION_STUDY_DIR})
+  set_tests_properties(study_breakage_friction_clean PROPERTIES FIXTURES_SETUP breakage_friction_clean)
+  add_test(NAME study_breakage_friction
+           COMMAND dem study breakage --scene ${PROJECT_SOURCE_DIR}/data/scenes/paper_friction.toml
+                   --protocol perturbed --phi 17 --replicas 2 --periods 0.02 --sample 0.002 --fit-from 0
+                   --compare-integrator "" --bootstrap 200 --jobs 2 --report "" --out-dir ${DEM_FRICTION_STUDY_DIR})
+  set_tests_properties(study_breakage_friction PROPERTIES PASS_REGULAR_EXPRESSION "study: 2 runs \\(2 this time\\)"
+                       FIXTURES_REQUIRED breakage_friction_clean RUN_SERIAL TRUE)
+endif()
 # The report stage alone, on a generated study with known answers (Python only: the same in
 # both builds, so run in the Release one).
 if(NOT DEM_SANITIZE)
