@@ -71,8 +71,9 @@ ContactModelChoice read_contact_model(const Node& contact, std::string_view name
     if (!declared) {
       t.fail_derived(k, {t.key("model")},
                      law->parameters.empty()
-                         ? fmt::format("is not a parameter of model {}, which has none", quoted_string(c.model))
-                         : fmt::format("is not a parameter of model {}; its parameters are: {}",
+                         ? fmt::format("{} is not a parameter of model {}, which has none", t.key(k),
+                                       quoted_string(c.model))
+                         : fmt::format("{} is not a parameter of model {}; its parameters are: {}", t.key(k),
                                        quoted_string(c.model), parameter_list(*law)));
     }
   }
