@@ -301,6 +301,13 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
   static void set_displacement(H& h, const Vec3& x) {
     if constexpr (std::is_empty_v<H>) { (void)h, (void)x; } else h.displacement = x;
   }
+  // Reset a contact's springs; written only when set (most listed pairs are not in contact).
+  void clear_history(std::uint32_t k) {
+    if (has_history(k)) {
+      tangential_histories_[k] = {};
+      rolling_histories_[k] = {};
+    }
+  }
   bool has_history(std::uint32_t k) const {
     return !(displacement_of(tangential_histories_[k]) == Vec3{}) || !(displacement_of(rolling_histories_[k]) == Vec3{});
   }
@@ -377,8 +384,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
           add_slip_geometry(g, v[i] - v[j], w[i], w[j]);
           law_.add_slip(tangential_histories_[k], rolling_histories_[k], g, nf, dt, cf);
         } else {
-          tangential_histories_[k] = {};
-          rolling_histories_[k] = {};
+          clear_history(k);
         }
         f[i] += cf.force_i;
         f[j] -= cf.force_i;
@@ -408,15 +414,19 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
         contact(law_.normal, k, i, j, d, std::sqrt(r2), see);
       });
     } else {
-      for_each_listed_pair(*list_, particles.position.data(), images, [&](const ListedPair& p) {
-        const Normal law = uniform_sizes_ ? law_.normal : law_.normal.rescaled(scales_of(p.i, p.j, particles));
+      auto visit = [&](const Normal& law, const ListedPair& p) {
         const double r2 = norm_squared(p.d);
         if (r2 < law.reach_squared(state_of(p.k))) {
           contact(law, p.k, p.i, p.j, p.d, std::sqrt(r2), see);
         } else if constexpr (kSlip) {  // out of reach: the contact ended
-          tangential_histories_[p.k] = {};
-          rolling_histories_[p.k] = {};
+          clear_history(p.k);
         }
+      };
+      for_each_listed_pair(*list_, particles.position.data(), images, [&](const ListedPair& p) {
+        if (uniform_sizes_)
+          visit(law_.normal, p);
+        else
+          visit(law_.normal.rescaled(scales_of(p.i, p.j, particles)), p);
       });
     }
     if (worst_overlap > 0.0) watch.see(worst_overlap, law_.normal.contact_distance(), worst_i, worst_j);
