@@ -5,12 +5,14 @@
 //   n      = (x_i - x_j) / |x_i - x_j|          unit normal, from j to i
 //   delta  = R_i + R_j - |x_i - x_j|            overlap (> 0 in contact)
 //   v_n    = (v_i - v_j) . n                    normal relative velocity (> 0 separating)
-//   v_c    = v_i - v_j - (R_i w_i + R_j w_j) x n  relative velocity of the contact points
+//   v_c    = v_i - v_j - (a_i w_i + a_j w_j) x n  relative velocity of the contact points
 //   v_t    = v_c - (v_c . n) n                  its tangential part (slip velocity)
 //   v_r    = R* (w_i - w_j) x n                 rolling velocity (LAMMPS pair granular, "rolling sds")
 //
-// The contact point is taken at distance R_i from i's centre (LAMMPS' convention for the
-// torque arms; the overlap is below 0.1 R by the run's own bound). R* = R_i R_j / (R_i + R_j)
+// The contact point is taken in the middle of the overlap, at a_i = R_i - delta/2 from i's
+// centre and a_j = R_j - delta/2 from j's (LAMMPS pair granular's torque arms): a_i + a_j is
+// the centre distance, so the torques of a pair conserve its angular momentum. Against a
+// wall, a_i = R_i (LAMMPS' walls too). R* = R_i R_j / (R_i + R_j)
 // and m* = m_i m_j / (m_i + m_j) are the pair's effective radius and mass (PairScales): from the
 // two particles' own radii and masses, so that two sizes within one material pair are
 // possible (docs/architecture.md).
@@ -41,8 +43,8 @@ struct ContactGeometry {
   // Filled only for laws with a tangential or rolling part (ComposedLaw::kNeedsSlip):
   Vec3 slip_velocity;         // v_t
   Vec3 rolling_velocity;      // v_r
-  double lever_i_m = 0.0;     // R_i: distance from i's centre to the contact point
-  double lever_j_m = 0.0;     // R_j (0 for a wall)
+  double lever_i_m = 0.0;     // a_i: distance from i's centre to the contact point
+  double lever_j_m = 0.0;     // a_j (0 for a wall)
   PairScales scales;
 };
 

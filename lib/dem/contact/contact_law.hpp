@@ -6,8 +6,9 @@
 // (dem/forces/walls.hpp) evaluate a ContactLaw, compiled for each combination a scene can ask
 // for (dem/contact/law_registry.hpp): a part that is "none" compiles to nothing.
 //
-// Forces and torques (n from j to i, contact point R_i from i's centre):
-//   F_i = F_n n + F_t,    M_i = -R_i n x F_t + M_r,    M_j = -R_j n x F_t - M_r,    F_j = -F_i
+// Forces and torques (n from j to i, contact point a_i from i's centre and a_j from j's,
+// contact_geometry.hpp):
+//   F_i = F_n n + F_t,    M_i = -a_i n x F_t + M_r,    M_j = -a_j n x F_t - M_r,    F_j = -F_i
 #include <string>
 
 #include "dem/contact/contact_force.hpp"

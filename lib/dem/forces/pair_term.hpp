@@ -371,8 +371,10 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
           g.normal = n;
           g.overlap_m = overlap;
           g.normal_velocity_m_per_s = normal_velocity;
-          g.lever_i_m = particles.radius[i];
-          g.lever_j_m = particles.radius[j];
+          // The contact point in the middle of the overlap: the arms sum to the centre
+          // distance, so the pair's torques conserve angular momentum (contact_geometry.hpp).
+          g.lever_i_m = particles.radius[i] - 0.5 * overlap;
+          g.lever_j_m = particles.radius[j] - 0.5 * overlap;
           g.scales = uniform_sizes_ ? class_scales_ : scales_of(i, j, particles);
           add_slip_geometry(g, v[i] - v[j], w[i], w[j]);
           law_.add_slip(tangential_histories_[k], rolling_histories_[k], g, nf, dt, cf);
