@@ -8,15 +8,18 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <string>
 
 #include "dem/contact/linear_spring_dashpot.hpp"
+#include "dem/integrators/integrator.hpp"
 #include "dem/integrators/velocity_verlet.hpp"
 #include "dem/neighbor/pair_list.hpp"
 #include "dem/numerical_error.hpp"
 #include "dem/system.hpp"
+#include "integrator_kinds.hpp"
 #include "scene_builders.hpp"
 
 using namespace dem;
@@ -491,4 +494,126 @@ TEST_CASE("the neighbour grid is sized for the largest particle: large and small
   }
   CHECK(found[0]);
   CHECK(found[1]);
+}
+
+namespace {
+
+// Two cohesive spheres of 0.8 d and 1.2 d (the JKR law rescaled to the pair), touching at
+// t = 0 (bonded from the start), with spins that make their contact slide and roll: Coulomb
+// friction 0.3 and sds rolling friction on the JKR contact, which the multirate scheme
+// evaluates at its macro step (the slow group, docs/architecture.md). No linear contact.
+Scene spinning_jkr_pair() {
+  Scene scene = empty_box(0.9);
+  add_cohesion(scene, JkrDamping::tsuji);
+  add_friction(scene, paper_stiffness());
+  const double r1 = 0.4 * kDiameter, r2 = 0.6 * kDiameter;
+  const double c = 0.5 * scene.x_length_m;
+  ParticleSpec p1 = particle({c - r1, c, c}, {}, 1);
+  ParticleSpec p2 = particle({c + r2, c, c}, {}, 1);
+  p1.diameter_m = 2.0 * r1;
+  p2.diameter_m = 2.0 * r2;
+  p1.angular_velocity_rad_per_s = {50.0, 0.0, 120.0};
+  p2.angular_velocity_rad_per_s = {0.0, -80.0, 0.0};
+  scene.particles = {p1, p2};
+  return scene;
+}
+
+struct SpinningPairRun {
+  std::uint64_t steps = 0;
+  double worst_l = 0.0, l0 = 0.0;  // |L - L0| and |L0|, about the centre of mass
+  double largest_gain_j = 0.0, e0_j = 0.0;
+  Vec3 w0;  // the small sphere's spin at the end
+  bool bonded = false;
+};
+
+// Runs the pair to t = 2e-4 s with `integrator` (or velocity Verlet at `dt` when given).
+SpinningPairRun run_spinning_pair(const Scene& scene, double dt = 0.0) {
+  System sys(scene);
+  const std::unique_ptr<Integrator> integrator =
+      dt > 0.0 ? std::make_unique<VelocityVerlet>(dt) : make_integrator(scene, sys);
+  const ParticleArrays& p = sys.particles();
+  const double m1 = mass_of(sys, 0), m2 = mass_of(sys, 1);
+  const Vec3 com = (p.position[0] * m1 + p.position[1] * m2) * (1.0 / (m1 + m2));
+  auto angular_momentum = [&] {
+    Vec3 l{};
+    for (std::size_t i = 0; i < 2; ++i)
+      l += cross(p.position[i] - com, p.velocity[i]) * mass_of(sys, i) +
+           p.angular_velocity[i] * (1.0 / p.inverse_moment_of_inertia[i]);
+    return l;
+  };
+  SpinningPairRun r;
+  const Vec3 l0 = angular_momentum();
+  r.l0 = norm(l0);
+  r.e0_j = sys.mechanical_energy();
+  r.largest_gain_j = -INFINITY;
+  while (sys.time() < 2e-4) {
+    integrator->step(sys);
+    r.worst_l = std::max(r.worst_l, norm(angular_momentum() - l0));
+    r.largest_gain_j = std::max(r.largest_gain_j, sys.mechanical_energy() - r.e0_j);
+  }
+  r.steps = integrator->stats().macro_steps;
+  r.w0 = p.angular_velocity[0];
+  r.bonded = sys.bonds()->bond_count() == 1;
+  return r;
+}
+
+std::string text(const Vec3& v) {
+  return "(" + std::to_string(v.x) + ", " + std::to_string(v.y) + ", " + std::to_string(v.z) + ")";
+}
+
+}  // namespace
+
+TEST_CASE_TEMPLATE("a bidisperse JKR pair with friction, bonded and spinning, keeps its angular momentum", K,
+                   DEM_INTEGRATOR_KINDS) {
+  const SpinningPairRun r = run_spinning_pair(with_integrator<K>(spinning_jkr_pair()));
+  MESSAGE(std::string(K::name) << ": " << r.steps << " macro steps to 2e-4 s; |L - L0| / |L0| = " << r.worst_l / r.l0
+                  << "; largest E - E0 = " << r.largest_gain_j << " J (E0 = " << r.e0_j << " J); bonded " << r.bonded
+                  << "; spin of the small sphere at the end " << text(r.w0) << " rad/s");
+  CHECK(r.bonded);
+  // The same argument as for the oblique collision: the torques of the pair cancel about
+  // any point (arms summing to the centre distance, rolling torques a couple), and every
+  // integrator kicks with forces and torques of one configuration; the multirate scheme's
+  // sub-steps move the pair under its central JKR force, which exerts no torque. Round-off:
+  // 1e-12.
+  CHECK(r.worst_l < 1e-12 * r.l0);
+  // Tsuji damping and the friction slider only take energy; the springs of the tangential
+  // and rolling laws hold some that System::mechanical_energy does not count, and can give
+  // it back: at most (mu F_N)^2 / (2 k_t) + (mu_r F_N)^2 / (2 k_r) with F_N the friction load
+  // |F_JKR + 2 F_c| (no_tangential.hpp, contact_force.hpp): 2 F_c at zero load, below 5 F_c
+  // with the snap-in's overshoot (F_c = 3 pi gamma R* = 5.7e-8 N): 8e-18 J + 2.5e-21 J.
+  // Bound 1e-17 J (measured: the energy never rises above E0).
+  CHECK(r.largest_gain_j < 1e-17);
+}
+
+// A known problem, reported, not hidden: with no linear contact active, the multirate
+// scheme grows its macro step up to max_dt (100 dt by default: here 2.3e-5 s), and the
+// tangential and rolling springs of the JKR pairs, in the slow group, are then integrated
+// explicitly at that step. Their frequency is that of the tangential spring k_t = 440 N/m on
+// the pair: omega_t = sqrt(3.5 k_t / m*) = 2.2e6 rad/s with rotation (m* = 3.1e-10 kg), so
+// omega_t h = 49 at the grown step (velocity Verlet needs omega h < 2; the fixed step's is
+// 0.5). The Coulomb and rolling sliders cap the forces, so nothing blows up, but the spins
+// are wrong. Velocity Verlet at dt and at dt/4 agree on the spin at the end; the multirate
+// (and hybrid, which steps its islands with it) run must agree with them to the same
+// tolerance, and does not. should_fail: doctest reports this case as failed once it passes
+// (then remove the decorator).
+TEST_CASE("multirate: friction on a JKR pair alone at the grown macro step gives the spins of velocity Verlet" *
+          doctest::should_fail()) {
+  Scene scene = spinning_jkr_pair();
+  double dt = 0.0;
+  {
+    System sys(scene);
+    dt = sys.default_time_step();
+  }
+  const SpinningPairRun coarse = run_spinning_pair(scene, dt);
+  const SpinningPairRun fine = run_spinning_pair(scene, 0.25 * dt);
+  scene.integrator = IntegratorKind::multirate;
+  const SpinningPairRun multirate = run_spinning_pair(scene);
+  const double reference_error = norm(coarse.w0 - fine.w0);
+  MESSAGE("spin of the small sphere at 2e-4 s: velocity Verlet at dt = " << dt << " s " << text(coarse.w0)
+                                                                        << ", at dt/4 " << text(fine.w0)
+                                                                        << ", multirate (" << multirate.steps
+                                                                        << " macro steps) " << text(multirate.w0));
+  // Velocity Verlet converges: its error at dt, estimated by the difference to dt/4, is the
+  // tolerance (times 4 for the margin).
+  CHECK(norm(multirate.w0 - fine.w0) <= 4.0 * reference_error);
 }
