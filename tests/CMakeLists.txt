@@ -16,7 +16,7 @@ dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
 dem_add_test(test_polydisperse test_main.cpp test_polydisperse.cpp)
 dem_add_test(test_paper_friction test_main.cpp test_paper_friction.cpp)
 if(DEM_SANITIZE)
-  # Runs are 10-20 times slower under the sanitizers: 0.002 periods, not 0.01; no settling bed.
+  # Runs are 10-20 times slower under the sanitizers: 0.003 periods, not 0.01; no settling bed.
   target_compile_definitions(test_paper_friction PRIVATE DEM_TEST_SHORT)
   target_compile_definitions(test_polydisperse PRIVATE DEM_TEST_SHORT)
 endif()

@@ -26,7 +26,7 @@ using namespace dem;
 namespace {
 
 #ifdef DEM_TEST_SHORT
-constexpr double kPeriods = 0.002;  // under the sanitizers: the first shock's ruptures (from 9e-6 s)
+constexpr double kPeriods = 0.003;  // under the sanitizers: the first shock's ruptures (from 9e-6 s; 1.9e-5 s with friction)
 #else
 constexpr double kPeriods = 0.01;
 #endif

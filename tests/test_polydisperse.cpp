@@ -81,8 +81,9 @@ void add_friction(Scene& s, double k_n) {
 
 }  // namespace
 
-// Under the sanitizers (DEM_TEST_SHORT) the settling (about 1e6 particle steps of 288 particles)
-// would take many minutes: Release only; the same pair loop runs there in the other cases.
+// Under the sanitizers (DEM_TEST_SHORT) the settling (1.2e6 steps of 288 particles, 18 s of
+// CPU in Release) would take many minutes: Release only; the same pair loop runs there in the
+// other cases.
 #ifdef DEM_TEST_SHORT
 constexpr bool kSkipLongRuns = true;
 #else
@@ -122,8 +123,8 @@ TEST_CASE("a polydisperse bed (0.8-1.2 d) settles on the wall under gravity" * d
   CHECK_FALSE(sys.rotates());
   // The default step is t_c/50 of the lightest pair (two 0.8 d spheres, m* = 0.256 m):
   // below the paper's step by sqrt(0.256 / 0.5) at most. The settling runs at t_c/20 of that
-  // pair (omega0 dt = 0.16, a quarter of the stability limit 2/omega0; the bed's end state
-  // is at rest, where the step does not matter), 2.5 times fewer steps.
+  // pair (omega0 dt = 0.16, far below velocity Verlet's stability limit omega0 dt = 2; the
+  // bed's end state is at rest, where the step does not matter), 2.5 times fewer steps.
   CHECK(sys.default_time_step() < paper_step());
   const double dt = 2.5 * sys.default_time_step();
   VelocityVerlet verlet(dt);
