@@ -103,7 +103,7 @@ TEST_CASE("a polydisperse bed (0.8-1.2 d) settles on the wall under gravity" * d
   Scene scene = empty_box(0.9);
   scene.x_length_m = scene.y_length_m = kSide * kSpacing;
   scene.gravity_m_per_s2 = 9.81;
-  scene.bottom_wall = BottomWallSettings{paper_stiffness()};
+  scene.bottom_wall = BottomWallSettings{.stiffness_n_per_m = paper_stiffness()};
   scene.bottom_wall->restitution = 0.9;
   std::mt19937_64 rng(20240610);
   for (int k = 0; k < kLayers; ++k)
@@ -586,19 +586,18 @@ TEST_CASE_TEMPLATE("a bidisperse JKR pair with friction, bonded and spinning, ke
   CHECK(r.largest_gain_j < 1e-17);
 }
 
-// A known problem, reported, not hidden: with no linear contact active, the multirate
-// scheme grows its macro step up to max_dt (100 dt by default: here 2.3e-5 s), and the
-// tangential and rolling springs of the JKR pairs, in the slow group, are then integrated
-// explicitly at that step. Their frequency is that of the tangential spring k_t = 440 N/m on
-// the pair: omega_t = sqrt(3.5 k_t / m*) = 2.2e6 rad/s with rotation (m* = 3.1e-10 kg), so
-// omega_t h = 49 at the grown step (velocity Verlet needs omega h < 2; the fixed step's is
-// 0.5). The Coulomb and rolling sliders cap the forces, so nothing blows up, but the spins
-// are wrong. Velocity Verlet at dt and at dt/4 agree on the spin at the end; the multirate
-// (and hybrid, which steps its islands with it) run must agree with them to the same
-// tolerance, and does not. should_fail: doctest reports this case as failed once it passes
-// (then remove the decorator).
-TEST_CASE("multirate: friction on a JKR pair alone at the grown macro step gives the spins of velocity Verlet" *
-          doctest::should_fail()) {
+// With no linear contact active the multirate scheme grows its macro step, up to max_dt
+// (100 dt by default: 2.3e-5 s here), and the tangential and rolling springs of the JKR
+// pairs are in its slow group, integrated explicitly at the macro step. Their frequency is
+// that of the tangential spring k_t = 440 N/m on the pair: omega_t = sqrt(3.5 k_t / m*) =
+// 2.2e6 rad/s with rotation (m* = 3.1e-10 kg), omega_t h = 49 at the grown step (velocity
+// Verlet needs omega h < 2; the fixed step's is 0.5). Before main's c492649 (a bond with
+// friction counts as an active linear contact, so the step stays at its base) the run took
+// 9 macro steps and ended with the spin (50.0, 78.7, 30.3) rad/s; the Coulomb and rolling
+// sliders capped the forces, so nothing blew up, but the spins were wrong. Velocity Verlet at
+// dt and at dt/4 agree on the spin at the end; the multirate run must agree with them to
+// the same tolerance.
+TEST_CASE("multirate: friction on a JKR pair alone gives the spins of velocity Verlet") {
   Scene scene = spinning_jkr_pair();
   double dt = 0.0;
   {
@@ -614,6 +613,9 @@ TEST_CASE("multirate: friction on a JKR pair alone at the grown macro step gives
                                                                         << ", at dt/4 " << text(fine.w0)
                                                                         << ", multirate (" << multirate.steps
                                                                         << " macro steps) " << text(multirate.w0));
+  // The bonded pair with friction keeps the macro step at its base dt: no fewer steps than
+  // velocity Verlet at dt.
+  CHECK(multirate.steps >= coarse.steps);
   // Velocity Verlet converges: its error at dt, estimated by the difference to dt/4, is the
   // tolerance (times 4 for the margin).
   CHECK(norm(multirate.w0 - fine.w0) <= 4.0 * reference_error);
