@@ -553,10 +553,10 @@ TEST_CASE("Chung & Ooi test 7: oblique impact of two spinning spheres") {
             const bool beyond_transition = 2.0 * w0 * r > 7.0 * mu * j / m;
             const double deficit = 1.0 - (w0 - o.angular_velocity[0].z) / (2.5 * mu * j / (m * r));
             std::printf("test 7 e=%.1f %s %s + %s: w0 %5.2f rad/s: v_y' %9.6f %9.6f m/s, w' %9.5f %9.5f rad/s, "
-                        "e %.5f, 1 - dw/(2.5 mu J/(m R)) %.3e%s\n",
+                        "e %.5f, 1 - dw/(2.5 mu J/(m R)) %.3e (delta_max/2R %.3e)%s\n",
                         e, mat.name, law_name(normal).c_str(), t.name, w0, o.velocity[0].y, o.velocity[1].y,
                         o.angular_velocity[0].z, o.angular_velocity[1].z,
-                        (o.velocity[1].x - o.velocity[0].x) / v_rel, deficit,
+                        (o.velocity[1].x - o.velocity[0].x) / v_rel, deficit, o.peak_overlap_m / (2.0 * r),
                         beyond_transition ? " (beyond the rigid-body transition)" : "");
             // Symmetry (the two spheres are images of each other under a half turn about z):
             // to round-off.
@@ -566,8 +566,14 @@ TEST_CASE("Chung & Ooi test 7: oblique impact of two spinning spheres") {
             CHECK(w0 - o.angular_velocity[0].z <= 2.5 * mu * j / (m * r) * (1.0 + 1e-12));
             if (e == 1.0 && ((beyond_transition && slides_from_touch(normal, t)) ||
                              (closed_form && 2.0 * w0 * r > 3.5 * mu * v_rel))) {
-              // Sliding at the limit throughout. The spins: exact to round-off.
-              CHECK(relative_error(w0 - o.angular_velocity[0].z, 2.5 * mu * j / (m * r)) < 1e-10);
+              // Sliding at the limit throughout. The spins: the torque arm is a = R - delta/2
+              // (the contact point in the middle of the overlap, which conserves the pair's
+              // angular momentum), so the spin change is (5/2) mu J <a> / (m R^2) with the
+              // impulse-weighted arm <a> between R - delta_max/2 and R: the deficit lies in
+              // [0, delta_max / (2R)], up to round-off.
+              const double arm_deficit = o.peak_overlap_m / (2.0 * r);
+              CHECK(deficit >= -1e-10);
+              CHECK(deficit <= arm_deficit + 1e-10);
               // The tangential velocities: the normal turns by an angle phi (the centres'
               // relative sideways travel over 2R) during the contact, which tilts the normal
               // force by up to phi: |v_y' - mu J / m| <= phi J / m.
@@ -575,11 +581,13 @@ TEST_CASE("Chung & Ooi test 7: oblique impact of two spinning spheres") {
               CHECK(std::abs(std::abs(o.velocity[0].y) - mu * j / m) <= phi * j / m + 1e-12 * v_each);
             } else if (e == 1.0 && closed_form) {
               // Sticking throughout: the slip 2 w0 R reverses; tangential mass m/7, so each
-              // sphere's v_y changes by (4/7) w0 R and w' = -(3/7) w0. Tolerance 1e-4 (as test 4).
+              // sphere's v_y changes by (4/7) w0 R and w' = -(3/7) w0. Tolerance 1e-4 (as test 4)
+              // plus delta_max / R: the arm a = R - delta/2 enters the tangential effective mass
+              // as a^2 / R^2 = 1 - delta/R + O(delta^2).
               // v_y: the normal's turn phi tilts the normal force, as above.
               const double phi = std::abs(o.velocity[1].y - o.velocity[0].y) * o.contact_time_s / (2.0 * r);
               CHECK(std::abs(std::abs(o.velocity[0].y) - 4.0 / 7.0 * w0 * r) <= phi * j / m + 1e-4 * w0 * r);
-              CHECK(relative_error(o.angular_velocity[0].z, -3.0 / 7.0 * w0) < 1e-4);
+              CHECK(relative_error(o.angular_velocity[0].z, -3.0 / 7.0 * w0) < 1e-4 + o.peak_overlap_m / r);
             } else if (e < 1.0 && beyond_transition) {
               CHECK(deficit > 0.0);
               CHECK(deficit < previous_deficit);
