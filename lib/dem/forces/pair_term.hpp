@@ -341,7 +341,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
       torque = particles.torque.data();
     }
     auto state_of = [&](std::uint32_t k) -> NormalHistory& {
-      if constexpr (kNormalHistory) return normal_histories_[k]; else { (void)k; return no_history_; }
+      if constexpr (kNormalHistory) return normal_histories_[k]; else { (void)k; return no_history_mutable_; }
     };
     auto contact = [&](const Normal& law, std::uint32_t k, std::uint32_t i, std::uint32_t j, const Vec3& d, double r,
                        auto& see) {
@@ -445,7 +445,8 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
   std::vector<RollingHistory> rolling_histories_;
   std::unordered_map<std::uint64_t, SlipHistory> stash_;
   double last_time_s_ = 0.0;
-  NormalHistory no_history_{};  // the state a law without normal history is handed
+  NormalHistory no_history_{};
+  NormalHistory no_history_mutable_{};
 };
 
 }  // namespace dem
