@@ -467,10 +467,12 @@ TEST_CASE("issue 9: dem --version prints the project's version and exits 0") {
 }
 
 TEST_CASE("issue 10: dem bench --vec3-vs-eigen: the Vec3 and the Eigen pair loops give the same forces") {
-  const Result r = run("bench --vec3-vs-eigen --windows 1 --steps 20");
+  // On an 8 x 8 x 8 bed: the bench lists its pairs by brute force (O(N^2)), which at the
+  // paper's 4096 particles outlasts the run's timeout under the sanitizers.
+  const Result r = run(std::string("bench --vec3-vs-eigen --windows 1 --steps 20") + kSmallBed);
   CAPTURE(r.output);
   REQUIRE(r.status == 0);
-  CHECK(r.output.find("4096 particles") != std::string::npos);
+  CHECK(r.output.find("512 particles") != std::string::npos);
   // The two instantiations differ only in where the compiler fuses multiply-adds (FMA):
   // each contact's force then differs by an ulp or so, and a particle sums a few of them, so
   // the largest difference is some ulps of the largest force (2.2e-14 measured; 1e-12
