@@ -101,8 +101,25 @@ inline void for_each_pair_in_reach(const Normal& law, const PairList& list, Stat
   });
 }
 
+// The bonding interface, implemented for a PairTerm whose law bonds: a base of that term
+// only, so that the other terms declare none of it.
+template <class Term>
+class BondingPairTermOf : public BondingPairTerm {
+ public:
+  const PairList* list() const final { return term().pair_list(); }
+  std::vector<HertzJkr::History>& bond_states() final { return term().normal_histories(); }
+  HertzJkr normal_law_of(std::uint32_t i, std::uint32_t j, const ParticleArrays& particles) const final {
+    return term().pair_normal_law(i, j, particles);
+  }
+  graph::BondNetwork* bonds() const final { return term().bond_network(); }
+
+ private:
+  Term& term() { return static_cast<Term&>(*this); }
+  const Term& term() const { return static_cast<const Term&>(*this); }
+};
+
 template <class Law>
-class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm, PairTermBase> {
+class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermOf<PairTerm<Law>>, PairTermBase> {
  public:
   using Normal = typename Law::Normal;
   using NormalHistory = typename Normal::History;
@@ -126,12 +143,13 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTerm,
   bool bonding() const override { return Law::kBonding; }
   bool needs_rotation() const override { return kSlip; }
   const Law& law() const { return law_; }
-  const PairList* list() const { return list_; }
   const PairList* pair_list() const override { return list_; }
   double contact_distance() const override { return law_.normal.contact_distance(); }
-  std::vector<NormalHistory>& bond_states() { return normal_histories_; }
-  graph::BondNetwork* bonds() const { return bonds_; }
-  Normal normal_law_of(std::uint32_t i, std::uint32_t j, const ParticleArrays& particles) const {
+  // Per-pair normal-law state (bond states for a bonding law), parallel to the list.
+  std::vector<NormalHistory>& normal_histories() { return normal_histories_; }
+  graph::BondNetwork* bond_network() const { return bonds_; }
+  // The pair's own normal law: the class's, or rescaled to the two particles.
+  Normal pair_normal_law(std::uint32_t i, std::uint32_t j, const ParticleArrays& particles) const {
     return uniform_sizes_ ? law_.normal : law_.normal.rescaled(scales_of(i, j, particles));
   }
 
