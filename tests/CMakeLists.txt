@@ -18,11 +18,15 @@ dem_add_test(test_rolling test_main.cpp test_rolling.cpp)
 dem_add_test(test_dynamics test_main.cpp test_dynamics.cpp)
 # Polydisperse particles (issue 10, point 3) and the paper's scene with friction (point 6).
 dem_add_test(test_polydisperse test_main.cpp test_polydisperse.cpp)
-dem_add_test(test_paper_friction test_main.cpp test_paper_friction.cpp)
 if(DEM_SANITIZE)
-  # Runs are 10-20 times slower under the sanitizers: 0.003 periods, not 0.01; no settling bed.
-  target_compile_definitions(test_paper_friction PRIVATE DEM_TEST_SHORT)
+  # Runs are 10-20 times slower under the sanitizers: no settling bed.
   target_compile_definitions(test_polydisperse PRIVATE DEM_TEST_SHORT)
+else()
+  # Release only (76 s under the sanitizers, which would take the suite past 10 minutes):
+  # the friction and rotation code it runs is run under the sanitizers by test_checkpoint's
+  # friction cases (the 8^3 paper bed with friction, every integrator), test_contact_history,
+  # test_impact_benchmarks, test_rolling and test_polydisperse.
+  dem_add_test(test_paper_friction test_main.cpp test_paper_friction.cpp)
 endif()
 dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.cpp)
 dem_add_test(test_scene test_main.cpp test_scene.cpp)
