@@ -40,7 +40,11 @@ endif()
 # with or without FMA hardware.
 target_compile_options(dem_compile_options INTERFACE -ffp-contract=off)
 if(DEM_SANITIZE)
-  target_compile_options(dem_compile_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # -O1, as the AddressSanitizer documentation advises for usable speed: at -O0 the Eigen
+  # and pair-loop code runs about 3x slower under the sanitizers and the suite would not
+  # fit its time budget. Assertions stay on (a Debug build defines no NDEBUG), and every
+  # load, store and arithmetic operation the sanitizers check is still instrumented.
+  target_compile_options(dem_compile_options INTERFACE -O1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(dem_compile_options INTERFACE -fsanitize=address,undefined)
 endif()
 

@@ -299,6 +299,19 @@ void check_identical(const FileContent& a, const FileContent& b) {
   CHECK(a.data.size() >= 23);  // 14 series, 6 events, the checkpoint's 3 arrays (and snapshots, stats)
 }
 
+// Resumes the killed run in `out` to its end (arguments `resume_args`) and compares the
+// finished file with the uninterrupted run's: returns 1 if identical byte for byte.
+int resume_to_end_and_compare(const std::vector<std::string>& resume_args, const fs::path& out,
+                              const FileContent& reference) {
+  const Finished f = run_dem(resume_args);
+  CAPTURE(f.output);
+  REQUIRE(f.status() == 0);
+  const FileContent c = read_content(out);
+  CHECK(c.complete == 1);
+  check_identical(reference, c);
+  return c.data == reference.data ? 1 : 0;
+}
+
 std::string source(const std::string& relative) { return (fs::path(env("DEM_SOURCE_DIR")) / relative).string(); }
 
 // The paper's bed at 8 x 8 x 8 with its 33-particle agglomerate, plus `extra` settings.
@@ -490,14 +503,8 @@ TEST_CASE("dem run killed with SIGKILL at random moments: every file opens, is i
       ++resumes;
     }
     // Resume to the end.
-    f = run_dem(resume(out));
-    CAPTURE(f.output);
     ++resumes;
-    REQUIRE(f.status() == 0);
-    c = read_content(out);
-    CHECK(c.complete == 1);
-    check_identical(reference[kind], c);
-    identical += c.data == reference[kind].data;
+    identical += resume_to_end_and_compare(resume(out), out, reference[kind]);
     ++trial;
   }
   MESSAGE(kills << " SIGKILLs (" << group_kills << " of them to the process group, " << no_file << " before the file existed, " << from_checkpoint
@@ -569,18 +576,15 @@ TEST_CASE("dem run --threads 2 killed with SIGKILL at random moments resumes to 
     if (!f.killed_by(SIGKILL)) continue;  // it had finished: not a kill, try again
     if (!fs::exists(out)) continue;       // killed before the file existed: nothing to resume
     ++kills;
-    FileContent c = read_content(out);
-    if (!(c.opened && c.complete == 1)) {
+    const FileContent c = read_content(out);
+    if (c.opened && c.complete == 1) {  // killed after its last call: the writer finished the file
+      check_identical(reference[kind], c);
+      identical += c.data == reference[kind].data;
+    } else {
       check_incomplete_file(c);
       from_checkpoint += c.has_checkpoint;
-      f = run_dem(resume_on_2(out));
-      CAPTURE(f.output);
-      REQUIRE(f.status() == 0);
-      c = read_content(out);
+      identical += resume_to_end_and_compare(resume_on_2(out), out, reference[kind]);
     }
-    CHECK(c.complete == 1);
-    check_identical(reference[kind], c);
-    identical += c.data == reference[kind].data;
     ++trial;
   }
   MESSAGE(kills << " SIGKILLs of 2-thread runs (" << from_checkpoint << " files with a checkpoint), " << identical
