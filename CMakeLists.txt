@@ -40,10 +40,10 @@ endif()
 # with or without FMA hardware.
 target_compile_options(dem_compile_options INTERFACE -ffp-contract=off)
 if(DEM_SANITIZE)
-  # -O1, as the AddressSanitizer documentation advises for usable speed: at -O0 the Eigen
-  # and pair-loop code runs about 3x slower under the sanitizers and the suite would not
-  # fit its time budget. Assertions stay on (a Debug build defines no NDEBUG), and every
-  # load, store and arithmetic operation the sanitizers check is still instrumented.
+  # -O1, as the AddressSanitizer documentation advises for usable speed (the -O0 sanitizer
+  # run was the largest part of the suite's time, README.md). Assertions stay on (a Debug
+  # build defines no NDEBUG); the sanitizers instrument the loads, stores and operations
+  # that remain after -O1.
   target_compile_options(dem_compile_options INTERFACE -O1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(dem_compile_options INTERFACE -fsanitize=address,undefined)
 endif()
