@@ -174,7 +174,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
 
   void attach(const PairList& list, const ParticleArrays& particles) override {
     list_ = &list;
-    gather_stale_ = true;
+    owners_stale_ = true;
     if constexpr (kNormalHistory) {
       normal_histories_.assign(list.pair_count(), NormalHistory{});
       if constexpr (Law::kBonding) {
@@ -495,9 +495,9 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   // threads: for each row of the list in order, the pairs' forces on i summed in pair order
   // from zero while each pair's reaction is subtracted from f[j] at once, then the row's
   // sum added to f[i] (torques alike, the torque on j added). On one thread (or for a short
-  // list) that is the loop itself; on several, pass 1 evaluates the rows in chunks on the
-  // threads into per-pair and per-row buffers, and pass 2 adds them up per particle in that
-  // same order (gather_ index: the pairs where the particle is j, split at its own row).
+  // list) that is the loop itself; on several, each thread evaluates a chunk of the rows and
+  // adds what goes to its own particles at once, and the few contributions that must wait
+  // for another chunk's are added after it, in that same order (accumulate_on_threads).
   template <bool kSlowOnly>
   void accumulate_pairs(ParticleArrays& particles, const PeriodicImages& images, double time_s, OverlapWatch& watch,
                         double dt) {
@@ -554,136 +554,123 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     if (worst_overlap > 0.0) watch.see(worst_overlap, law_.normal.contact_distance(), worst_i, worst_j);
   }
 
-  // The two passes of accumulate_pairs on `threads` threads.
+  // accumulate_pairs on `threads` threads, in one pass over the list and the same sums as
+  // the serial loop. The rows are cut into `threads` chunks of about equal pair counts (chunk
+  // c on thread c); a particle is owned by the chunk holding its row (a particle without a
+  // row: by the first chunk where it is some pair's j), and only its owner writes its force
+  // and torque. In the serial loop, particle p receives its contributions (the pairs'
+  // reactions where it is j, its row's sum) in row order, that is: those of the chunks before
+  // its owner's, then its owner's, then those of the chunks after. So, per chunk c, in pair
+  // order while the rows are evaluated:
+  //  - a contribution to a particle of chunk c that gets none from an earlier chunk is added
+  //    at once (most of them: the chunks are slabs of cells, the others are near the cut);
+  //  - one to a particle of chunk c that does get some from an earlier chunk is kept, in
+  //    order, in c's own buffer;
+  //  - one to a particle of chunk d != c goes to buffer (c -> d), in order.
+  // After a barrier, chunk d adds, per particle in that order: the buffers (c -> d) for c < d
+  // in chunk order, its own buffer, then (c -> d) for c > d. A reaction is kept as its
+  // negation (f - F == f + (-F) exactly); a pair out of reach contributes nothing, as in the
+  // serial loop. Every force is the serial loop's, bit for bit, on any number of threads.
   template <bool kSlowOnly>
   void accumulate_on_threads(ParticleArrays& particles, const PeriodicImages& images, double time_s, double dt,
                              int threads) {
-    const PairList& list = *list_;
-    const std::size_t rows = list.row_count(), pairs = list.pair_count();
-    if (gather_stale_) build_gather_index(particles.size());
-    pair_force_.resize(pairs);
-    row_force_.resize(rows);
-    if constexpr (kSlip) {
-      pair_torque_.resize(pairs);
-      row_torque_.resize(rows);
-    }
-    // Chunks of about equal pair counts: chunk c starts at the first row at or after pair
-    // c * pairs / threads.
-    chunk_row_.resize(static_cast<std::size_t>(threads) + 1);
-    for (int c = 0; c <= threads; ++c) {
-      const std::size_t first_pair = pairs * static_cast<std::size_t>(c) / static_cast<std::size_t>(threads);
-      chunk_row_[static_cast<std::size_t>(c)] = static_cast<std::size_t>(
-          std::lower_bound(list.row_begin.begin(), list.row_begin.end() - 1, first_pair) - list.row_begin.begin());
-    }
-    chunk_row_[static_cast<std::size_t>(threads)] = rows;
-    struct Buffered {
-      Vec3* pair_force;
-      Vec3* pair_torque;
-      Vec3* row_force;
-      Vec3* row_torque;
-      void pair(std::uint32_t k, std::uint32_t, const PairOutput& o) {
-        pair_force[k] = o.force_i;
-        if constexpr (kSlip) pair_torque[k] = o.torque_j;
-      }
-      // Neutral in the gather: x - (+0) == x and x + (-0) == x for every x, -0 included.
-      void out_of_reach(std::uint32_t k) {
-        pair_force[k] = Vec3{};
-        if constexpr (kSlip) pair_torque[k] = Vec3{-0.0, -0.0, -0.0};
-      }
-      void row(std::size_t r, std::uint32_t, const Vec3& force_sum, const Vec3& torque_sum) {
-        row_force[r] = force_sum;
-        if constexpr (kSlip) row_torque[r] = torque_sum;
-      }
-    };
+    const auto chunk_count = static_cast<std::size_t>(threads);
+    if (owners_stale_ || owner_chunks_ != chunk_count || owner_code_.size() != particles.size())
+      build_owners(particles.size(), chunk_count);
+    deferred_.resize(chunk_count * chunk_count);
     Vec3* f = particles.force.data();
     Vec3* torque = particles.torque.data();
-    const Vec3* pair_force = pair_force_.data();
-    const Vec3* pair_torque = pair_torque_.data();
-    const Vec3* row_force = row_force_.data();
-    const Vec3* row_torque = row_torque_.data();
-    const std::uint32_t* by_j = gather_pairs_.data();
-    const std::size_t entries = gather_.size() - 1;  // the last is the end marker
+    const std::uint32_t* owner_code = owner_code_.data();
     DEM_OMP(omp parallel num_threads(threads))
     {
       DEM_OMP(omp for schedule(static, 1))
       for (int c = 0; c < threads; ++c) {
-        Buffered out{pair_force_.data(), pair_torque_.data(), row_force_.data(), row_torque_.data()};
-        const std::size_t first = chunk_row_[static_cast<std::size_t>(c)];
-        const std::size_t last = chunk_row_[static_cast<std::size_t>(c) + 1];
-        PairChunk& chunk = chunks_[static_cast<std::size_t>(c)];
+        const auto chunk = static_cast<std::size_t>(c);
+        for (std::size_t d = 0; d < chunk_count; ++d) deferred_[chunk * chunk_count + d].clear();
+        OwnedRows out{f, torque, owner_code, &deferred_[chunk * chunk_count], static_cast<std::uint32_t>(chunk)};
+        const std::size_t first = chunk_row_[chunk], last = chunk_row_[chunk + 1];
+        PairChunk& notes = chunks_[chunk];
         if (uniform_sizes_)
-          pair_rows<kSlowOnly, true>(first, last, particles, images, time_s, dt, chunk, out);
+          pair_rows<kSlowOnly, true>(first, last, particles, images, time_s, dt, notes, out);
         else
-          pair_rows<kSlowOnly, false>(first, last, particles, images, time_s, dt, chunk, out);
+          pair_rows<kSlowOnly, false>(first, last, particles, images, time_s, dt, notes, out);
       }
       // (the end of the omp for is a barrier: every buffer is written)
-      DEM_OMP(omp for schedule(static))
-      for (std::size_t q = 0; q < entries; ++q) {
-        const GatherEntry& e = gather_[q];
-        const std::uint32_t end = gather_[q + 1].begin;
-        Vec3 fp = f[e.particle];
-        for (std::uint32_t a = e.begin; a < e.split; ++a) fp -= pair_force[by_j[a]];
-        if (e.row != kNoRow) fp += row_force[e.row];
-        for (std::uint32_t a = e.split; a < end; ++a) fp -= pair_force[by_j[a]];
-        f[e.particle] = fp;
-        if constexpr (kSlip) {
-          Vec3 tp = torque[e.particle];
-          for (std::uint32_t a = e.begin; a < e.split; ++a) tp += pair_torque[by_j[a]];
-          if (e.row != kNoRow) tp += row_torque[e.row];
-          for (std::uint32_t a = e.split; a < end; ++a) tp += pair_torque[by_j[a]];
-          torque[e.particle] = tp;
+      DEM_OMP(omp for schedule(static, 1))
+      for (int d = 0; d < threads; ++d) {
+        const auto chunk = static_cast<std::size_t>(d);
+        for (std::size_t c = 0; c < chunk_count; ++c) {
+          // c < d, then d's own buffer (c == d), then c > d: chunk order.
+          for (const Deferred& e : deferred_[c * chunk_count + chunk]) {
+            f[e.particle] += e.force;
+            if constexpr (kSlip) torque[e.particle] += e.torque;
+          }
         }
       }
     }
-    (void)pair_torque, (void)row_torque, (void)torque;
   }
 
-  // The gather index of the list: for each particle that has a row or is some pair's j (in
-  // increasing index), its row (or kNoRow) and the pairs where it is j in increasing pair
-  // index, split at its own row's end (the pairs before are subtracted before the row's sum
-  // is added). Built at the first evaluation on several threads after an attach().
-  void build_gather_index(std::size_t particle_count) {
-    const PairList& list = *list_;
-    const std::size_t pairs = list.pair_count();
-    gather_cursor_.assign(particle_count, 0);
-    gather_row_of_.assign(particle_count, kNoRow);
-    for (std::size_t k = 0; k < pairs; ++k) ++gather_cursor_[list.neighbor[k] & kNeighborIndexMask];
-    for (std::size_t r = 0; r < list.row_count(); ++r) gather_row_of_[list.row_particle[r]] = static_cast<std::uint32_t>(r);
-    gather_.clear();
-    std::uint32_t offset = 0;
-    for (std::size_t p = 0; p < particle_count; ++p) {
-      const std::uint32_t count = gather_cursor_[p];
-      if (count == 0 && gather_row_of_[p] == kNoRow) continue;
-      gather_.push_back({static_cast<std::uint32_t>(p), gather_row_of_[p], offset, offset});
-      gather_cursor_[p] = offset;  // from here on: where p's next pair goes
-      offset += count;
-    }
-    gather_.push_back({0, kNoRow, offset, offset});  // the end marker
-    gather_pairs_.resize(pairs);
-    for (std::size_t k = 0; k < pairs; ++k)
-      gather_pairs_[gather_cursor_[list.neighbor[k] & kNeighborIndexMask]++] = static_cast<std::uint32_t>(k);
-    for (std::size_t q = 0; q + 1 < gather_.size(); ++q) {
-      GatherEntry& e = gather_[q];
-      const std::uint32_t end = gather_[q + 1].begin;
-      if (e.row == kNoRow) {
-        e.split = end;
+  // A contribution to a particle's force (and torque) kept for after the pass.
+  struct Deferred {
+    std::uint32_t particle;
+    Vec3 force;
+    Vec3 torque;
+  };
+  // owner_code_[p]: p's owning chunk << 1 | 1 when an earlier chunk contributes to p.
+  static constexpr std::uint32_t kEarlierContribution = 1u;
+  // The pair loop's output on chunk `chunk` (accumulate_on_threads): deferred[d] is the
+  // buffer (chunk -> d), deferred[chunk] the chunk's own.
+  struct OwnedRows {
+    Vec3* f;
+    Vec3* torque;
+    const std::uint32_t* owner_code;
+    std::vector<Deferred>* deferred;
+    std::uint32_t chunk;
+    void add(std::uint32_t p, const Vec3& force, const Vec3& torque_p) {
+      const std::uint32_t code = owner_code[p];
+      if (code == chunk << 1) {
+        f[p] += force;
+        if constexpr (kSlip) torque[p] += torque_p;
       } else {
-        const std::uint32_t row_end = list.row_begin[e.row + 1];
-        e.split = static_cast<std::uint32_t>(
-            std::lower_bound(gather_pairs_.begin() + e.begin, gather_pairs_.begin() + end, row_end) -
-            gather_pairs_.begin());
+        deferred[code >> 1].push_back({p, force, torque_p});
       }
     }
-    gather_stale_ = false;
-  }
-
-  static constexpr std::uint32_t kNoRow = 0xffffffffu;
-  struct GatherEntry {
-    std::uint32_t particle;
-    std::uint32_t row;    // its row, or kNoRow
-    std::uint32_t begin;  // its pairs as j: gather_pairs_[begin .. next entry's begin)
-    std::uint32_t split;  // the first of them after its own row
+    void pair(std::uint32_t, std::uint32_t j, const PairOutput& o) { add(j, -o.force_i, o.torque_j); }
+    void out_of_reach(std::uint32_t) {}
+    void row(std::size_t, std::uint32_t i, const Vec3& force_sum, const Vec3& torque_sum) {
+      add(i, force_sum, torque_sum);
+    }
   };
+
+  // The chunks of the list (chunk c: rows [chunk_row_[c], chunk_row_[c + 1]), starting at the
+  // first row at or after pair c * pairs / chunks) and the particles' owner codes. Built at
+  // the first evaluation on threads after an attach() (or a change of the thread count).
+  void build_owners(std::size_t particle_count, std::size_t chunk_count) {
+    const PairList& list = *list_;
+    const std::size_t rows = list.row_count(), pairs = list.pair_count();
+    chunk_row_.resize(chunk_count + 1);
+    for (std::size_t c = 0; c <= chunk_count; ++c) {
+      const std::size_t first_pair = pairs * c / chunk_count;
+      chunk_row_[c] = static_cast<std::size_t>(
+          std::lower_bound(list.row_begin.begin(), list.row_begin.end() - 1, first_pair) - list.row_begin.begin());
+    }
+    chunk_row_[chunk_count] = rows;
+    constexpr std::uint32_t kUnowned = 0xffffffffu;
+    owner_code_.assign(particle_count, kUnowned);
+    for (std::size_t c = 0; c < chunk_count; ++c)
+      for (std::size_t r = chunk_row_[c]; r < chunk_row_[c + 1]; ++r)
+        owner_code_[list.row_particle[r]] = static_cast<std::uint32_t>(c) << 1;
+    for (std::size_t c = 0; c < chunk_count; ++c) {
+      const auto mine = static_cast<std::uint32_t>(c) << 1;
+      for (std::uint32_t k = list.row_begin[chunk_row_[c]]; k < list.row_begin[chunk_row_[c + 1]]; ++k) {
+        std::uint32_t& code = owner_code_[list.neighbor[k] & kNeighborIndexMask];
+        if (code == kUnowned) code = mine;                            // first seen as j here
+        else if ((code >> 1) > c) code |= kEarlierContribution;  // owned by a later chunk
+      }
+    }
+    owner_chunks_ = chunk_count;
+    owners_stale_ = false;
+  }
 
  private:
   std::string name_;
@@ -702,10 +689,10 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   // The evaluation on threads (accumulate_on_threads): scratch kept between evaluations.
   std::vector<PairChunk> chunks_;
   std::vector<std::size_t> chunk_row_;
-  std::vector<Vec3> pair_force_, pair_torque_, row_force_, row_torque_;
-  bool gather_stale_ = true;
-  std::vector<GatherEntry> gather_;
-  std::vector<std::uint32_t> gather_pairs_, gather_cursor_, gather_row_of_;
+  bool owners_stale_ = true;
+  std::size_t owner_chunks_ = 0;
+  std::vector<std::uint32_t> owner_code_;
+  std::vector<std::vector<Deferred>> deferred_;  // buffer (c -> d) at c * chunks + d
 };
 
 }  // namespace dem
