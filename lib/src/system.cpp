@@ -428,8 +428,9 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
     bad |= !(d2 == d2);
   };
   if (worth_threads(n)) {
-    const int threads = thread_count();
-    DEM_OMP(omp parallel for schedule(static) num_threads(threads) reduction(max : worst) reduction(| : non_finite))
+    [[maybe_unused]] const int threads = thread_count();  // unused without OpenMP
+    [[maybe_unused]] const std::size_t piece = loop_piece(n, threads);
+    DEM_OMP(omp parallel for schedule(dynamic, piece) num_threads(threads) reduction(max : worst) reduction(| : non_finite))
     for (std::size_t k = 0; k < n; ++k) step(k, worst, non_finite);
   } else {
     for (std::size_t k = 0; k < n; ++k) step(k, worst, non_finite);

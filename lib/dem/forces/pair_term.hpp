@@ -365,7 +365,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   // What a contiguous range of rows (a chunk: the whole list on one thread) notes besides the
   // forces: its worst overlap (first pair of the largest, as a serial loop with '>' finds it)
   // and its bond notes in pair order.
-  struct PairChunk {
+  struct alignas(64) PairChunk {  // (a cache line of its own: chunks run on different threads)
     OverlapWatch watch;          // non-uniform sizes: the largest fraction of each pair's contact distance
     double worst_overlap = 0.0;  // uniform sizes: the largest overlap
     std::uint32_t worst_i = 0, worst_j = 0;
@@ -503,7 +503,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
                         double dt) {
     const std::size_t rows = list_->row_count();
     const int threads = worth_threads(list_->pair_count()) ? thread_count() : 1;
-    chunks_.resize(static_cast<std::size_t>(threads));
+    chunks_.resize(threads == 1 ? 1 : static_cast<std::size_t>(threads) * kChunksPerThread);
     for (PairChunk& c : chunks_) c.reset();
     if (threads == 1) {
       Vec3* f = particles.force.data();
@@ -555,10 +555,11 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   }
 
   // accumulate_pairs on `threads` threads, in one pass over the list and the same sums as
-  // the serial loop. The rows are cut into `threads` chunks of about equal pair counts (chunk
-  // c on thread c); a particle is owned by the chunk holding its row (a particle without a
-  // row: by the first chunk where it is some pair's j), and only its owner writes its force
-  // and torque. In the serial loop, particle p receives its contributions (the pairs'
+  // the serial loop. The rows are cut into kChunksPerThread chunks per thread, of about equal
+  // pair counts, which the threads take in turn as they finish one (a thread whose core is
+  // taken by another process holds up the others by one chunk at most). A particle is owned
+  // by the chunk holding its row (a particle without a row: by the first chunk where it is
+  // some pair's j), and only its owner's thread writes its force and torque. In the serial loop, particle p receives its contributions (the pairs'
   // reactions where it is j, its row's sum) in row order, that is: those of the chunks before
   // its owner's, then its owner's, then those of the chunks after. So, per chunk c, in pair
   // order while the rows are evaluated:
@@ -574,19 +575,19 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   template <bool kSlowOnly>
   void accumulate_on_threads(ParticleArrays& particles, const PeriodicImages& images, double time_s, double dt,
                              int threads) {
-    const auto chunk_count = static_cast<std::size_t>(threads);
+    const std::size_t chunk_count = chunks_.size();
     if (owners_stale_ || owner_chunks_ != chunk_count || owner_code_.size() != particles.size())
       build_owners(particles.size(), chunk_count);
     deferred_.resize(chunk_count * chunk_count);
     Vec3* f = particles.force.data();
     Vec3* torque = particles.torque.data();
     const std::uint32_t* owner_code = owner_code_.data();
+    (void)threads;  // (without OpenMP)
     DEM_OMP(omp parallel num_threads(threads))
     {
-      DEM_OMP(omp for schedule(static, 1))
-      for (int c = 0; c < threads; ++c) {
-        const auto chunk = static_cast<std::size_t>(c);
-        for (std::size_t d = 0; d < chunk_count; ++d) deferred_[chunk * chunk_count + d].clear();
+      DEM_OMP(omp for schedule(dynamic, 1))
+      for (std::size_t chunk = 0; chunk < chunk_count; ++chunk) {
+        for (std::size_t d = 0; d < chunk_count; ++d) deferred_[chunk * chunk_count + d].entries.clear();
         OwnedRows out{f, torque, owner_code, &deferred_[chunk * chunk_count], static_cast<std::uint32_t>(chunk)};
         const std::size_t first = chunk_row_[chunk], last = chunk_row_[chunk + 1];
         PairChunk& notes = chunks_[chunk];
@@ -596,12 +597,11 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
           pair_rows<kSlowOnly, false>(first, last, particles, images, time_s, dt, notes, out);
       }
       // (the end of the omp for is a barrier: every buffer is written)
-      DEM_OMP(omp for schedule(static, 1))
-      for (int d = 0; d < threads; ++d) {
-        const auto chunk = static_cast<std::size_t>(d);
+      DEM_OMP(omp for schedule(dynamic, 1))
+      for (std::size_t chunk = 0; chunk < chunk_count; ++chunk) {
         for (std::size_t c = 0; c < chunk_count; ++c) {
           // c < d, then d's own buffer (c == d), then c > d: chunk order.
-          for (const Deferred& e : deferred_[c * chunk_count + chunk]) {
+          for (const Deferred& e : deferred_[c * chunk_count + chunk].entries) {
             f[e.particle] += e.force;
             if constexpr (kSlip) torque[e.particle] += e.torque;
           }
@@ -616,6 +616,11 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     Vec3 force;
     Vec3 torque;
   };
+  struct alignas(64) DeferredBuffer {  // (a cache line of its own, as PairChunk)
+    std::vector<Deferred> entries;
+  };
+  // Chunks of the list per thread (accumulate_on_threads).
+  static constexpr std::size_t kChunksPerThread = 4;
   // owner_code_[p]: p's owning chunk << 1 | 1 when an earlier chunk contributes to p.
   static constexpr std::uint32_t kEarlierContribution = 1u;
   // The pair loop's output on chunk `chunk` (accumulate_on_threads): deferred[d] is the
@@ -624,7 +629,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     Vec3* f;
     Vec3* torque;
     const std::uint32_t* owner_code;
-    std::vector<Deferred>* deferred;
+    DeferredBuffer* deferred;
     std::uint32_t chunk;
     void add(std::uint32_t p, const Vec3& force, const Vec3& torque_p) {
       const std::uint32_t code = owner_code[p];
@@ -632,7 +637,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
         f[p] += force;
         if constexpr (kSlip) torque[p] += torque_p;
       } else {
-        deferred[code >> 1].push_back({p, force, torque_p});
+        deferred[code >> 1].entries.push_back({p, force, torque_p});
       }
     }
     void pair(std::uint32_t, std::uint32_t j, const PairOutput& o) { add(j, -o.force_i, o.torque_j); }
@@ -692,7 +697,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   bool owners_stale_ = true;
   std::size_t owner_chunks_ = 0;
   std::vector<std::uint32_t> owner_code_;
-  std::vector<std::vector<Deferred>> deferred_;  // buffer (c -> d) at c * chunks + d
+  std::vector<DeferredBuffer> deferred_;  // buffer (c -> d) at c * chunks + d
 };
 
 }  // namespace dem

@@ -30,12 +30,22 @@ inline bool worth_threads(std::size_t items, std::size_t min_items = 0) {
   return items >= (min_items > 0 ? min_items : parallel_min_items()) && thread_count() > 1;
 }
 
-// body(i) for i in [0, n), in contiguous static blocks over the threads when worth it.
+// The pieces a loop over `n` items is cut into on `threads` threads: kPiecesPerThread per
+// thread, which the threads take in turn as they finish one (schedule(dynamic, piece)), so
+// that a thread whose core another process has taken holds the others up by one piece at
+// most, not by its whole share. Which thread works on an item changes nothing in the results.
+constexpr std::size_t kPiecesPerThread = 4;
+inline std::size_t loop_piece(std::size_t n, int threads) {
+  return std::max<std::size_t>(1, n / (static_cast<std::size_t>(threads) * kPiecesPerThread));
+}
+
+// body(i) for i in [0, n), in contiguous pieces over the threads when worth it.
 template <class Body>
 void parallel_for(std::size_t n, Body&& body, std::size_t min_items = 0) {
   if (worth_threads(n, min_items)) {
-    const int threads = thread_count();
-    DEM_OMP(omp parallel for schedule(static) num_threads(threads))
+    [[maybe_unused]] const int threads = thread_count();  // unused without OpenMP
+    [[maybe_unused]] const std::size_t piece = loop_piece(n, threads);
+    DEM_OMP(omp parallel for schedule(dynamic, piece) num_threads(threads))
     for (std::size_t i = 0; i < n; ++i) body(i);
   } else {
     for (std::size_t i = 0; i < n; ++i) body(i);
