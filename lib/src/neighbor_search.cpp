@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "dem/parallel/parallel_for.hpp"
 #include "dem/parallel/threads.hpp"
 
 namespace dem {
@@ -99,7 +100,7 @@ bool NeighborSearch::needs_rebuild(const ParticleArrays& particles) const {
   }
   // A boolean: the same for any split of the particles.
   int due = 0;
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(| : due)
+  DEM_OMP(omp parallel for num_threads(threads) schedule(static) reduction(| : due))
   for (int b = 0; b < threads; ++b) {
     const std::size_t end = block_begin(n, b + 1, threads);
     for (std::size_t i = block_begin(n, b, threads); i < end; ++i) {
@@ -128,7 +129,7 @@ std::int64_t NeighborSearch::first_non_finite(const ParticleArrays& particles) {
   if (threads == 1) return first_in(0, n);
   // The smallest index of the blocks' first ones: the same for any split.
   std::int64_t first = std::numeric_limits<std::int64_t>::max();
-#pragma omp parallel for num_threads(threads) schedule(static) reduction(min : first)
+  DEM_OMP(omp parallel for num_threads(threads) schedule(static) reduction(min : first))
   for (int b = 0; b < threads; ++b) {
     const std::int64_t found = first_in(block_begin(n, b, threads), block_begin(n, b + 1, threads));
     if (found >= 0) first = std::min(first, found);
@@ -174,9 +175,9 @@ void NeighborSearch::bin_parallel(const ParticleArrays& particles, const Grid& g
   std::uint32_t* start = cell_start_.data();
   std::uint32_t* range_count = range_particle_count_.data();
   std::uint32_t* sorted = cell_particle_.data();
-#pragma omp parallel num_threads(blocks)
+  DEM_OMP(omp parallel num_threads(blocks))
   {
-#pragma omp for schedule(static)
+    DEM_OMP(omp for schedule(static))
     for (int b = 0; b < blocks; ++b) {
       std::uint32_t* block_count = count + cells * static_cast<std::size_t>(b);
       std::fill(block_count, block_count + cells, 0u);
@@ -192,7 +193,7 @@ void NeighborSearch::bin_parallel(const ParticleArrays& particles, const Grid& g
       }
     }
     // Particles per range of cells (ranges r = blocks of the cells).
-#pragma omp for schedule(static)
+    DEM_OMP(omp for schedule(static))
     for (int r = 0; r < blocks; ++r) {
       std::uint32_t sum = 0;
       const std::size_t end = block_begin(cells, r + 1, blocks);
@@ -200,14 +201,14 @@ void NeighborSearch::bin_parallel(const ParticleArrays& particles, const Grid& g
         for (int b = 0; b < blocks; ++b) sum += count[cells * static_cast<std::size_t>(b) + c];
       range_count[r + 1] = sum;
     }
-#pragma omp single
+    DEM_OMP(omp single)
     {
       range_count[0] = 0;
       for (int r = 0; r < blocks; ++r) range_count[r + 1] += range_count[r];
       start[cells] = static_cast<std::uint32_t>(n);
     }
     // Cell starts, and each block's counts turned into its fill positions.
-#pragma omp for schedule(static)
+    DEM_OMP(omp for schedule(static))
     for (int r = 0; r < blocks; ++r) {
       std::uint32_t running = range_count[r];
       const std::size_t end = block_begin(cells, r + 1, blocks);
@@ -221,7 +222,7 @@ void NeighborSearch::bin_parallel(const ParticleArrays& particles, const Grid& g
         }
       }
     }
-#pragma omp for schedule(static)
+    DEM_OMP(omp for schedule(static))
     for (int b = 0; b < blocks; ++b) {
       std::uint32_t* fill = count + cells * static_cast<std::size_t>(b);
       const std::size_t end = block_begin(n, b + 1, blocks);
@@ -314,7 +315,7 @@ void NeighborSearch::join_ranges(std::vector<PairList>& lists, int ranges) {
     lists[k].row_begin.resize(rows + 1);
     lists[k].neighbor.resize(pairs);
   }
-#pragma omp parallel for num_threads(ranges - 1) schedule(static)
+  DEM_OMP(omp parallel for num_threads(ranges - 1) schedule(static))
   for (int r = 1; r < ranges; ++r) {
     for (std::size_t k = 0; k < classes; ++k) {
       const PairList& part = range_lists_[static_cast<std::size_t>(r)][k];
@@ -340,7 +341,7 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
   // +-inf), combined in block order, which is the serial pass's result for any input.
   std::vector<double> block_z_min(static_cast<std::size_t>(threads)), block_z_max(static_cast<std::size_t>(threads));
   Vec3* position = particles.position.data();
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1)
+  DEM_OMP(omp parallel for num_threads(threads) schedule(static) if (threads > 1))
   for (int b = 0; b < threads; ++b) {
     const std::size_t begin = block_begin(n, b, threads), end = block_begin(n, b + 1, threads);
     double z_min = std::numeric_limits<double>::infinity(), z_max = -std::numeric_limits<double>::infinity();
@@ -408,7 +409,7 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
     position_at_build_.resize(n);
     const Vec3* from = particles.position.data();
     Vec3* to = position_at_build_.data();
-#pragma omp parallel for num_threads(threads) schedule(static)
+    DEM_OMP(omp parallel for num_threads(threads) schedule(static))
     for (int r = 0; r < threads; ++r) {
       std::vector<PairList>& out = r == 0 ? lists : range_lists_[static_cast<std::size_t>(r)];
       generate_pairs(particles, grid, range_cell[static_cast<std::size_t>(r)], range_cell[static_cast<std::size_t>(r) + 1],
