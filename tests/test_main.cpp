@@ -5,6 +5,6 @@
 
 int main(int argc, char** argv) {
   // The tests run at all cores by default, as dem does (docs/performance.md, "Threads").
-  dem::use_default_omp_spin_count(argv);
+  dem::use_default_omp_wait_policy(argv);
   return doctest::Context(argc, argv).run();
 }

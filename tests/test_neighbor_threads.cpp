@@ -29,7 +29,7 @@ using namespace dem::test;
 namespace {
 
 // Restores the process's thread count when a test case ends, however it ends, and lowers the
-// loops' grain meanwhile, so that these beds (2201 and 4096 particles, below the default
+// loops' grain meanwhile, so that these beds (2201 and 4096 particles, not above the default
 // grain) are built on the threads.
 struct ThreadCountGuard {
   int saved = thread_count();

@@ -9,8 +9,8 @@
 // The in-process cases lower the loops' grain (dem::set_parallel_min_items) to kTestGrain, so
 // that the threaded paths run on these small scenes: the bed's pair list and the particles
 // hold more than kTestGrain items (checked), so
-// the two-pass pair loop, the threaded kick-drift and the wall's blocks are what is compared
-// with the one-thread loops.
+// the threaded pair loop (its chunks and deferred contributions), the threaded kick-drift and
+// the wall's blocks are what is compared with the one-thread loops.
 #include <doctest/doctest.h>
 
 #include <fmt/format.h>
@@ -36,7 +36,8 @@ using namespace dem;
 namespace {
 
 // The grain of the in-process cases: below the paper bed's 4096 particles and 12032 pairs
-// (the default, kDefaultParallelMinItems, keeps that bed on one thread).
+// (the default, kDefaultParallelMinItems = 4096, keeps the wall's few hundred candidates on
+// one thread).
 constexpr std::size_t kTestGrain = 2048;
 struct GrainForTest {
   GrainForTest() { set_parallel_min_items(kTestGrain); }

@@ -16,7 +16,7 @@
 #endif
 
 int main(int argc, char** argv) {
-  dem::use_default_omp_spin_count(argv);  // dem/parallel/omp_wait_policy.hpp
+  dem::use_default_omp_wait_policy(argv);  // dem/parallel/omp_wait_policy.hpp
   CLI::App app{"dem: discrete element simulation of a cohesive agglomerate in a vibrated granular bed"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "dem " DEM_VERSION, "Print the version and exit");
@@ -71,6 +71,9 @@ int main(int argc, char** argv) {
                         "Threads (default: all cores); a list (1,2): the paper scene and the 64^3 bed at each count, "
                         "windows interleaved, with the speed ratios to the first")
       ->delimiter(',')->check(CLI::Range(1, dem::kMaxThreadCount))->type_name("N[,N...]");
+  bench_cmd->add_option("--grain", bench.grain,
+                        "Items (particles, listed pairs) below which a loop runs on one thread (default: dem's)")
+      ->check(CLI::PositiveNumber);
   CLI::Option* checksum_cost = bench_cmd->add_flag("--checksum-cost", bench.checksum_cost,
                       "Instead: `dem run` of the scene with its full output, with and without checksums, --windows "
                       "runs each, interleaved");

@@ -15,10 +15,11 @@ int thread_count();
 // The grain of the parallel loops: a loop over fewer items (particles, or pairs of a list) runs
 // on the calling thread. Waking a team of threads and joining it costs 3 to 13 us on this 2-core
 // VM (docs/performance.md, "Threads"), so a loop must hold tens of microseconds of work to gain:
-// the paper's bed (4096 particles, 12032 pairs, ~75 us per step) loses on 2 threads and stays on
-// one. Both paths give the same bits, so the grain changes speed only; tests lower it to run the
-// threaded paths on small scenes. Process-wide, like the thread count.
-constexpr std::size_t kDefaultParallelMinItems = 32768;
+// the paper's bed (4096 particles, 12032 pairs, ~75 us per step on one thread) is just above
+// it, the agglomerate's lists and the wall's candidates (a few hundred) below. Both paths give
+// the same bits, so the grain changes speed only; tests lower it to run the threaded paths on
+// small scenes. Process-wide, like the thread count.
+constexpr std::size_t kDefaultParallelMinItems = 4096;
 std::size_t parallel_min_items();
 void set_parallel_min_items(std::size_t items);
 
