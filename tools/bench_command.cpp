@@ -262,6 +262,7 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
   };
   add("paper scene (JKR agglomerate)", paper);
   if (request.large_bed) add("64 x 64 x 64 bed (JKR agglomerate)", large);
+  std::printf("grain: %zu items\n", parallel_min_items());
   std::printf("threads: ");
   for (std::size_t c = 0; c < counts.size(); ++c) std::printf("%s%d", c ? ", " : "", counts[c]);
   std::printf(" (this machine has %d cores)\n", available_cores());
@@ -317,6 +318,7 @@ int bench_command(const BenchRequest& request) {
   if (request.checksum_cost) return checksum_cost(request);
   if (request.vec3_vs_eigen) return bench_vec3_vs_eigen(request);
   set_thread_count(request.threads.empty() ? available_cores() : request.threads.front());
+  if (request.grain > 0) set_parallel_min_items(request.grain);
   Scene paper, large;
   try {
     paper = load_scene_file(request.scene_path, request.overrides);

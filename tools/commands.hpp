@@ -2,6 +2,7 @@
 // The subcommands of the `dem` program. Each returns the process exit status:
 // 0 success, 1 runtime failure, 2 bad input; `dem run` stopped by SIGINT or SIGTERM (with
 // a checkpoint) returns 128 + the signal number: 130, 143.
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,9 @@ struct BenchRequest {
   // --threads: one count, the threads of every case (default: all cores); several (1,2), each
   // case at each count, windows interleaved, with the speed ratios to the first count.
   std::vector<int> threads;
+  // --grain: the parallel loops' grain (dem::set_parallel_min_items) for every case; 0: the
+  // process's default.
+  std::size_t grain = 0;
 };
 int bench_command(const BenchRequest& request);
 
