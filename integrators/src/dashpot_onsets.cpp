@@ -125,17 +125,19 @@ std::uint64_t DashpotOnsets::correct(const System& system, const std::vector<Vec
   if (const BottomWall* wall = system.bottom_wall()) {
     const double z0 = wall->motion().position(t0), z1 = wall->motion().position(t0 + h);
     const double wall_speed = wall->motion().velocity(t0 + h);
-    for (std::size_t i = 0; i < p.size(); ++i) {
+    // The particles the step moved (restricted mode: the active ones; the others stood
+    // still above the wall, and their entries of start_position are not filled).
+    system.for_each_stepped_particle([&](std::size_t i) {
       const LinearLaw& law = wall_law_[p.material[i]];
-      if (law.stiffness <= 0.0 || p.inverse_mass[i] == 0.0) continue;
+      if (law.stiffness <= 0.0 || p.inverse_mass[i] == 0.0) return;
       const double g0 = start_position[i].z - p.radius[i] - z0;
       const double g1 = p.position[i].z - p.radius[i] - z1;
-      if ((g0 < 0.0) == (g1 < 0.0)) continue;
+      if ((g0 < 0.0) == (g1 < 0.0)) return;
       const double gamma = linear_damping_for_restitution(law.restitution, mass_of(scene, p, i), law.stiffness);
       const double vn = end_velocity[i].z - wall_speed;
       velocity[i].z += -gamma * vn * weight(g0, g1) * p.inverse_mass[i];
       ++events;
-    }
+    });
   }
   return events;
 }

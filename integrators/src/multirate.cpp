@@ -52,8 +52,18 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   const double t0 = system.time();
   // The step's start: the slow accelerations (for the velocity predictor) and the positions
   // (for the located dashpot onsets).
-  if (settings_.predict_dashpot_velocity) step_start_force_ = p.force;
-  if (onsets_enabled_) step_start_position_ = p.position;
+  // (In restricted mode, the hybrid's, only the active particles' entries: the others do
+  // not move within the step, and nothing below reads their entries.)
+  auto copy_stepped = [&](const std::vector<Vec3>& from, std::vector<Vec3>& to) {
+    if (!system.restricted()) {
+      to = from;
+      return;
+    }
+    to.resize(from.size());
+    system.for_each_stepped_particle([&](std::size_t i) { to[i] = from[i]; });
+  };
+  if (settings_.predict_dashpot_velocity) copy_stepped(p.force, step_start_force_);
+  if (onsets_enabled_) copy_stepped(p.position, step_start_position_);
   cohesive_start_.resize(cohesive.size());
   for (std::size_t c = 0; c < cohesive.size(); ++c) cohesive_start_[c] = p.position[cohesive[c]];
   bool rebuild_due = system.kick_drift(opening_kick, h);  // slow kick for all; drift all
@@ -69,16 +79,33 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   // v_n): v(t + h) = v(t + h/2) + (h/2) a(t) + O(h^2). With the half-step velocity instead,
   // as plain velocity Verlet has it, every dashpot lags by h/2 and the scheme is first order
   // (docs/performance.md, "Multirate: located contact onsets").
+  // In restricted mode the same per active particle, by copies instead of swaps (the other
+  // particles' velocities stay as they are).
+  const bool restricted = system.restricted();
   if (settings_.predict_dashpot_velocity) {
-    half_step_velocity_ = p.velocity;
     const Vec3 g = system.gravity();
-    for (std::size_t i = 0; i < p.size(); ++i)
+    if (!restricted) {
+      half_step_velocity_ = p.velocity;
+    } else {
+      half_step_velocity_.resize(p.size());
+      predicted_velocity_.resize(p.size());
+    }
+    system.for_each_stepped_particle([&](std::size_t i) {
+      if (restricted) half_step_velocity_[i] = p.velocity[i];
       p.velocity[i] += (step_start_force_[i] * p.inverse_mass[i] + g) * (0.5 * h);
+    });
   }
   system.compute_forces(ForceGroup::slow);
   if (settings_.predict_dashpot_velocity) {
-    predicted_velocity_.swap(p.velocity);
-    p.velocity.swap(half_step_velocity_);  // back to v(t + h/2); half_step_velocity_ is scratch now
+    if (!restricted) {
+      predicted_velocity_.swap(p.velocity);
+      p.velocity.swap(half_step_velocity_);  // back to v(t + h/2); half_step_velocity_ is scratch now
+    } else {
+      system.for_each_stepped_particle([&](std::size_t i) {
+        predicted_velocity_[i] = p.velocity[i];
+        p.velocity[i] = half_step_velocity_[i];
+      });
+    }
   }
   // The dashpot jumps of the linear contacts that began or ended inside the step, located.
   if (onsets_enabled_)

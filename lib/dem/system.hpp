@@ -86,6 +86,17 @@ class System {
   bool rebuild_pending() const { return rebuild_pending_; }
   // Particles the next kick or drift advances: all, or the active ones.
   std::size_t stepped_particle_count() const { return restricted_ ? active_.size() : particles_.size(); }
+  // Calls body(i) for each of those, in index order (restricted: in the order given to
+  // restrict_to). Passes over the particles inside a step go through this, so that a step
+  // in restricted mode costs the active particles only.
+  template <class Body>
+  void for_each_stepped_particle(Body&& body) const {
+    if (restricted_) {
+      for (const std::uint32_t i : active_) body(static_cast<std::size_t>(i));
+    } else {
+      for (std::size_t i = 0; i < particles_.size(); ++i) body(i);
+    }
+  }
 
   // The fast group: the pair terms whose normal law bonds (JKR), for integrators that
   // sub-step their normal force.
