@@ -1,5 +1,6 @@
 add_library(dem_lib
   src/neighbor_search.cpp
+  src/neighbor_update.cpp
   src/system.cpp
   src/observables.cpp
   src/contact_terms.cpp

@@ -31,6 +31,8 @@ endif()
 dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.cpp)
 # The neighbour build: the same lists for 1-4 threads, the brute force's pairs (issue 11).
 dem_add_test(test_neighbor_threads test_main.cpp test_neighbor_threads.cpp)
+# Incremental neighbour updates against a brute-force search.
+dem_add_test(test_neighbor_update test_main.cpp test_neighbor_update.cpp)
 # Threads (issue 11, point 1): the same state, bit for bit, at 1, 2 and 4 threads.
 dem_add_test(test_threads test_main.cpp test_threads.cpp)
 if(DEM_SANITIZE)

@@ -11,7 +11,12 @@ Vec3 component_max(const Vec3& a, const Vec3& b) { return {std::max(a.x, b.x), s
 }  // namespace
 
 Hybrid::Hybrid(System& system, MultirateSettings settings, HybridSettings hybrid)
-    : Multirate(system, settings), hybrid_(hybrid) {}
+    : Multirate(system, settings), hybrid_(hybrid) {
+  if (hybrid_.incremental_neighbors) {
+    system.use_incremental_neighbor_updates();
+    system.compute_forces(ForceGroup::slow);  // as Multirate's constructor, over the new lists' order
+  }
+}
 
 double Hybrid::saved_fraction() const {
   const double total = static_cast<double>(stats_.particle_steps + hybrid_stats_.free_particle_steps);

@@ -17,6 +17,7 @@
 #include "dem/forces/walls.hpp"
 #include "dem/graph/bond_network.hpp"
 #include "dem/neighbor/neighbor_search.hpp"
+#include "dem/neighbor/neighbor_update.hpp"
 #include "dem/particles.hpp"
 #include "dem/scene/scene.hpp"
 #include "dem/state_record.hpp"
@@ -81,6 +82,14 @@ class System {
   // others up to date) and does any rebuild that is due. Forces of the other particles are
   // left as they were (zero: a certified particle has no contact).
   void restrict_to(const std::vector<std::uint32_t>& active);
+  // From now on a due rebuild re-bins only the particles that moved more than skin/4 since
+  // their own last re-binning, and regenerates only their pairs (dem/neighbor/neighbor_update.hpp);
+  // the lists are rebuilt at once in that scheme's canonical order. For the hybrid, whose
+  // free particles move slowly between the fast ones' rebuilds. Checkpoints restore it.
+  void use_incremental_neighbor_updates();
+  bool incremental_neighbor_updates() const { return incremental_ != nullptr; }
+  // Particles re-binned by the incremental updates so far (0 without them).
+  std::uint64_t rebinned_particles() const { return incremental_ ? incremental_->rebinned_particles() : 0; }
   void unrestrict();
   bool restricted() const { return restricted_; }
   bool rebuild_pending() const { return rebuild_pending_; }
@@ -177,6 +186,7 @@ class System {
   std::unique_ptr<BottomWall> bottom_wall_;
   std::optional<TopWall> top_wall_;
   NeighborSearch neighbors_;
+  std::unique_ptr<NeighborUpdate> incremental_;  // set: rebuilds are incremental updates
   std::vector<std::uint32_t> cohesive_particles_;
   double reference_diameter_m_ = 0.0;
   double shortest_contact_time_s_ = 0.0;

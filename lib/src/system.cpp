@@ -310,7 +310,21 @@ void System::rebuild_neighbors() {
     }
   }
   for (const auto& term : pair_terms_) term->stash_history(particles_);
-  neighbors_.build(particles_, pair_lists_);
+  if (incremental_)
+    incremental_->update(particles_, neighbors_, pair_lists_);
+  else
+    neighbors_.build(particles_, pair_lists_);
+  for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
+  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
+  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
+}
+
+void System::use_incremental_neighbor_updates() {
+  if (restricted_) throw std::logic_error("System::use_incremental_neighbor_updates: restricted mode");
+  if (incremental_) return;
+  incremental_ = std::make_unique<NeighborUpdate>(neighbors_.config());
+  for (const auto& term : pair_terms_) term->stash_history(particles_);
+  incremental_->rebuild_all(particles_, neighbors_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
   if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
@@ -634,6 +648,9 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   }
   neighbors_.build(particles_, pair_lists_);
   if (neighbors_.reference_positions() != reference) fail("reference positions outside the box");
+  // Incremental updates: their lists are a function of the reference positions too (in their
+  // own canonical order, neighbor_update.hpp), rebuilt from them here.
+  if (incremental_) incremental_->rebuild_all(particles_, neighbors_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
   if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);

@@ -73,6 +73,10 @@ struct HybridSettings {
   // above; tests set it below 1 to show that a too-loose bound is caught
   // (tests/test_hybrid_certificates.cpp).
   double certificate_margin = 1.0;
+  // Incremental neighbour updates (System::use_incremental_neighbor_updates): a due rebuild
+  // re-bins only the particles that moved more than skin/4 since their own last re-binning.
+  // false: full rebuilds, as the other integrators do (tests compare the two).
+  bool incremental_neighbors = true;
   // Called, when set, at the start of every event-driven interval (after the certificates)
   // and after each of its macro steps, with the certificates and the interval's start time:
   // the particles certified free are still at their start state then (they fly at the

@@ -80,6 +80,12 @@ class NeighborSearch {
   // Index of a particle whose position is not finite, or -1.
   static std::int64_t first_non_finite(const ParticleArrays& particles);
 
+  // For incremental updates (dem/neighbor/neighbor_update.hpp): all reference positions, or
+  // particle i's (re-binned at x), and an update counted as a build.
+  void set_reference_positions(const std::vector<Vec3>& x) { position_at_build_ = x; }
+  void set_reference_position(std::size_t i, const Vec3& x) { position_at_build_[i] = x; }
+  void count_build() { ++build_count_; }
+
   std::uint64_t build_count() const { return build_count_; }
   void restore_build_count(std::uint64_t count) { build_count_ = count; }  // checkpoints
   const PeriodicImages& images() const { return images_; }
