@@ -83,43 +83,51 @@ void Hybrid::classify(const System& system, double d_interval) {
   }
   const std::size_t pairs = pair_gap_.size();
 
-  // The local speed bound (hybrid.hpp): the largest speed and any wall within two hops of
-  // the neighbour lists.
+  // The local speed bound (hybrid.hpp): the largest speed, any wall and the box of velocities
+  // within two hops of the neighbour lists. Needed only for the active partners of free
+  // candidates (a few percent of the particles in a gas), so found on demand from an
+  // adjacency of the listed pairs (both directions) and kept for the interval: the maximum
+  // (minimum) over j, its partners and theirs, the same values as passes over all pairs would
+  // give (a maximum does not depend on the order).
   own_speed_.resize(n);
-  near_wall_.assign(n, 0);
   for (std::size_t i = 0; i < n; ++i) own_speed_[i] = norm(p.velocity[i]);
-  speed_ = own_speed_;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (wall) near_wall_[i] = p.position[i].z - p.radius[i] - wall_top <= skin;
+  adjacency_begin_.assign(n + 1, 0);
+  for (std::size_t k = 0; k < pairs; ++k) {
+    ++adjacency_begin_[pair_i_[k] + 1];
+    ++adjacency_begin_[pair_j_[k] + 1];
   }
-  // The box of velocities within two hops too (for the bound in the free particle's frame).
-  v_low_.assign(p.velocity.begin(), p.velocity.end());
-  v_high_ = v_low_;
-  for (int hop = 0; hop < 2; ++hop) {
-    hop_speed_ = speed_;
-    hop_wall_ = near_wall_;
-    hop_low_ = v_low_;
-    hop_high_ = v_high_;
-    for (std::size_t k = 0; k < pairs; ++k) {
-      const std::uint32_t i = pair_i_[k], j = pair_j_[k];
-      hop_speed_[i] = std::max(hop_speed_[i], speed_[j]);
-      hop_speed_[j] = std::max(hop_speed_[j], speed_[i]);
-      hop_wall_[i] |= near_wall_[j];
-      hop_wall_[j] |= near_wall_[i];
-      hop_low_[i] = component_min(hop_low_[i], v_low_[j]);
-      hop_low_[j] = component_min(hop_low_[j], v_low_[i]);
-      hop_high_[i] = component_max(hop_high_[i], v_high_[j]);
-      hop_high_[j] = component_max(hop_high_[j], v_high_[i]);
+  for (std::size_t i = 0; i < n; ++i) adjacency_begin_[i + 1] += adjacency_begin_[i];
+  adjacency_.resize(2 * pairs);
+  adjacency_fill_.assign(adjacency_begin_.begin(), adjacency_begin_.end() - 1);
+  for (std::size_t k = 0; k < pairs; ++k) {
+    adjacency_[adjacency_fill_[pair_i_[k]]++] = pair_j_[k];
+    adjacency_[adjacency_fill_[pair_j_[k]]++] = pair_i_[k];
+  }
+  two_hop_.resize(n);
+  two_hop_known_.assign(n, 0);
+  auto near_wall = [&](std::uint32_t k) { return wall && p.position[k].z - p.radius[k] - wall_top <= skin; };
+  auto two_hop = [&](std::uint32_t j) -> const TwoHopBound& {
+    TwoHopBound& b = two_hop_[j];
+    if (two_hop_known_[j]) return b;
+    b.speed = own_speed_[j];
+    b.wall = near_wall(j);
+    b.low = b.high = p.velocity[j];
+    auto fold = [&](std::uint32_t l) {
+      b.speed = std::max(b.speed, own_speed_[l]);
+      b.wall = b.wall || near_wall(l);
+      b.low = component_min(b.low, p.velocity[l]);
+      b.high = component_max(b.high, p.velocity[l]);
+    };
+    for (std::uint32_t q = adjacency_begin_[j]; q < adjacency_begin_[j + 1]; ++q) {
+      const std::uint32_t k = adjacency_[q];
+      fold(k);
+      for (std::uint32_t r = adjacency_begin_[k]; r < adjacency_begin_[k + 1]; ++r) fold(adjacency_[r]);
     }
-    speed_.swap(hop_speed_);
-    near_wall_.swap(hop_wall_);
-    v_low_.swap(hop_low_);
-    v_high_.swap(hop_high_);
-  }
-  // speed_ and near_wall_ now hold the two-hop maxima; the bound S_j of each particle:
-  reach_.resize(n);
-  for (std::size_t i = 0; i < n; ++i)
-    reach_[i] = margin * (2.0 * (speed_[i] + (near_wall_[i] ? 2.0 * wall_speed : 0.0)) + g * d_interval);
+    // The bound S_j of the particle:
+    b.reach = margin * (2.0 * (b.speed + (b.wall ? 2.0 * wall_speed : 0.0)) + g * d_interval);
+    two_hop_known_[j] = 1;
+    return b;
+  };
 
   // A particle certified free for the last interval must not be in contact now.
   const bool check = was_free_.size() == n;
@@ -152,14 +160,15 @@ void Hybrid::classify(const System& system, double d_interval) {
     if (free_[j])  // |v_i - v_j| <= |v_i| + |v_j| first: most pairs pass without the exact norm
       return gap > margin * (own_speed_[i] + own_speed_[j]) * d_interval ||
              gap > margin * norm(p.velocity[i] - p.velocity[j]) * d_interval;
-    if (gap > (margin * (own_speed_[i] + g * d_interval) + reach_[j]) * d_interval) return true;  // lab frame
+    const TwoHopBound& bound = two_hop(j);
+    if (gap > (margin * (own_speed_[i] + g * d_interval) + bound.reach) * d_interval) return true;  // lab frame
     // The frame moving at v_i (inertial; collisions and bounds alike hold in it): i moves at
     // most g D in it, the partners' speeds there are within |c_j - v_i| + rho_j (the centre
     // and half-diagonal of their velocity box) and the wall moves at up to U0 + |v_i|.
-    const Vec3 centre = 0.5 * (v_low_[j] + v_high_[j]);
-    const double rho = 0.5 * norm(v_high_[j] - v_low_[j]);
+    const Vec3 centre = 0.5 * (bound.low + bound.high);
+    const double rho = 0.5 * norm(bound.high - bound.low);
     const double relative = 2.0 * g * d_interval + 2.0 * (norm(centre - p.velocity[i]) + rho) +
-                            (near_wall_[j] ? 4.0 * (wall_speed + own_speed_[i]) : 0.0);
+                            (bound.wall ? 4.0 * (wall_speed + own_speed_[i]) : 0.0);
     return gap > margin * relative * d_interval;
   };
   for (bool changed = true; changed;) {

@@ -117,11 +117,19 @@ class Hybrid final : public Multirate {
   std::vector<std::uint8_t> free_, was_free_;
   std::vector<std::uint32_t> active_, free_list_;
   // classify()'s work arrays (kept to avoid reallocating every interval): the listed pairs
-  // (particles, gap) and the local speed bounds.
+  // (particles, gap), their adjacency (both directions, compressed rows) and the local speed
+  // bounds, found on demand.
+  struct TwoHopBound {
+    double speed = 0.0;  // largest speed within two hops
+    bool wall = false;   // some particle within two hops is within the skin of the wall
+    Vec3 low, high;      // the box of the velocities within two hops
+    double reach = 0.0;  // S_j
+  };
   std::vector<std::uint32_t> pair_i_, pair_j_;
-  std::vector<double> pair_gap_, own_speed_, speed_, hop_speed_, reach_;
-  std::vector<std::uint8_t> near_wall_, hop_wall_;
-  std::vector<Vec3> v_low_, v_high_, hop_low_, hop_high_;  // velocity box within two hops
+  std::vector<double> pair_gap_, own_speed_;
+  std::vector<std::uint32_t> adjacency_begin_, adjacency_fill_, adjacency_;
+  std::vector<TwoHopBound> two_hop_;
+  std::vector<std::uint8_t> two_hop_known_;
 };
 
 }  // namespace dem
