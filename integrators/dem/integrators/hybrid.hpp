@@ -15,13 +15,21 @@
 //     pass over the pairs until no certificate changes;
 //   - its surface stays above the wall's highest position within [t, t + D] and below the
 //     top wall: gap > s_i D;
-//   - its displacement since the last neighbour build stays below skin/2 (so no pair outside
-//     the list can reach contact).
+//   - its displacement since its reference position (its last re-binning) stays below
+//     skin/2 (so no pair outside the list can reach contact).
+// The neighbour lists are updated incrementally (System::use_incremental_neighbor_updates,
+// dem/neighbor/neighbor_update.hpp): each particle has its own reference position, a due
+// rebuild re-bins only the particles that would reach skin/2 before the next one, and the
+// lists hold exactly the pairs within range + skin of the reference positions, in an order
+// that is a function of those alone. Every argument below that speaks of "the last build"
+// holds with each particle's own reference position: a pair outside the lists is more than
+// the skin apart at the reference positions and each of the two is within skin/2 of its own.
 // The local speed bound S_j (docs/physics.md, "hybrid"; docs/performance.md, "Hybrid: local
-// certificates"). Within an interval a particle's speed changes only (a) by gravity, at most
-// g D; (b) in contacts with the particles it can reach, which are its list partners: any other
-// particle was more than the skin away at the last build, and both stay within skin/2 of
-// their build positions over the interval (the certificate requires it of a free particle,
+// certificates"; found on demand, for the active partners of free candidates only). Within
+// an interval a particle's speed changes only (a) by gravity, at most g D; (b) in contacts
+// with the particles it can reach, which are its list partners: any other particle was more
+// than the skin away at the reference positions, and both stay within skin/2 of their
+// reference positions over the interval (the certificate requires it of a free particle,
 // and a rebuild falling due ends the interval for an active one); (c) at the bottom wall,
 // which it can reach only if its surface is within the skin of the wall's highest position
 // over the interval (it moves less than the skin within it, for the same reason). For the
