@@ -15,13 +15,21 @@
 //     pass over the pairs until no certificate changes;
 //   - its surface stays above the wall's highest position within [t, t + D] and below the
 //     top wall: gap > s_i D;
-//   - its displacement since the last neighbour build stays below skin/2 (so no pair outside
-//     the list can reach contact).
+//   - its displacement since its reference position (its last re-binning) stays below
+//     skin/2 (so no pair outside the list can reach contact).
+// The neighbour lists are updated incrementally (System::use_incremental_neighbor_updates,
+// dem/neighbor/neighbor_update.hpp): each particle has its own reference position, a due
+// rebuild re-bins only the particles that would reach skin/2 before the next one, and the
+// lists hold exactly the pairs within range + skin of the reference positions, in an order
+// that is a function of those alone. Every argument below that speaks of "the last build"
+// holds with each particle's own reference position: a pair outside the lists is more than
+// the skin apart at the reference positions and each of the two is within skin/2 of its own.
 // The local speed bound S_j (docs/physics.md, "hybrid"; docs/performance.md, "Hybrid: local
-// certificates"). Within an interval a particle's speed changes only (a) by gravity, at most
-// g D; (b) in contacts with the particles it can reach, which are its list partners: any other
-// particle was more than the skin away at the last build, and both stay within skin/2 of
-// their build positions over the interval (the certificate requires it of a free particle,
+// certificates"; found on demand, for the active partners of free candidates only). Within
+// an interval a particle's speed changes only (a) by gravity, at most g D; (b) in contacts
+// with the particles it can reach, which are its list partners: any other particle was more
+// than the skin away at the reference positions, and both stay within skin/2 of their
+// reference positions over the interval (the certificate requires it of a free particle,
 // and a rebuild falling due ends the interval for an active one); (c) at the bottom wall,
 // which it can reach only if its surface is within the skin of the wall's highest position
 // over the interval (it moves less than the skin within it, for the same reason). For the
@@ -73,6 +81,10 @@ struct HybridSettings {
   // above; tests set it below 1 to show that a too-loose bound is caught
   // (tests/test_hybrid_certificates.cpp).
   double certificate_margin = 1.0;
+  // Incremental neighbour updates (System::use_incremental_neighbor_updates): a due rebuild
+  // re-bins only the particles that moved more than skin/4 since their own last re-binning.
+  // false: full rebuilds, as the other integrators do (tests compare the two).
+  bool incremental_neighbors = true;
   // Called, when set, at the start of every event-driven interval (after the certificates)
   // and after each of its macro steps, with the certificates and the interval's start time:
   // the particles certified free are still at their start state then (they fly at the
@@ -113,11 +125,19 @@ class Hybrid final : public Multirate {
   std::vector<std::uint8_t> free_, was_free_;
   std::vector<std::uint32_t> active_, free_list_;
   // classify()'s work arrays (kept to avoid reallocating every interval): the listed pairs
-  // (particles, gap) and the local speed bounds.
+  // (particles, gap), their adjacency (both directions, compressed rows) and the local speed
+  // bounds, found on demand.
+  struct TwoHopBound {
+    double speed = 0.0;  // largest speed within two hops
+    bool wall = false;   // some particle within two hops is within the skin of the wall
+    Vec3 low, high;      // the box of the velocities within two hops
+    double reach = 0.0;  // S_j
+  };
   std::vector<std::uint32_t> pair_i_, pair_j_;
-  std::vector<double> pair_gap_, own_speed_, speed_, hop_speed_, reach_;
-  std::vector<std::uint8_t> near_wall_, hop_wall_;
-  std::vector<Vec3> v_low_, v_high_, hop_low_, hop_high_;  // velocity box within two hops
+  std::vector<double> pair_gap_, own_speed_;
+  std::vector<std::uint32_t> adjacency_begin_, adjacency_fill_, adjacency_;
+  std::vector<TwoHopBound> two_hop_;
+  std::vector<std::uint8_t> two_hop_known_;
 };
 
 }  // namespace dem
