@@ -46,13 +46,69 @@ DashpotOnsets::DashpotOnsets(const System& system) {
       if (model.linear && model.linear->damping_kg_per_s > 0.0) {
         wall_law_[a] = {model.linear->stiffness_n_per_m, model.linear->restitution};
         any_damped_ = true;
+        any_damped_wall_ = true;
       }
     }
   }
 }
 
-std::uint64_t DashpotOnsets::correct(const System& system, const std::vector<Vec3>& start_position, double t0,
-                                     double h, const std::vector<Vec3>& end_velocity,
+void DashpotOnsets::refresh_pick(const System& system) {
+  // The pairs with a cohesive particle (the slow-fast interaction; see the header), picked
+  // from the linear pair lists at each neighbour rebuild (every step in restricted mode,
+  // where the lists are the hybrid's filtered copies).
+  const ParticleArrays& p = system.particles();
+  const std::uint64_t build = system.neighbor_search().build_count();
+  std::size_t listed = 0;  // with the build count, tells a list restored from a checkpoint
+  for (const auto& term : system.pair_terms()) listed += term->pair_list()->neighbor.size();
+  if (!system.restricted() && build == picked_at_build_ && listed == picked_from_listed_) return;
+  for (const std::uint32_t i : flagged_) cohesive_[i] = 0;
+  cohesive_.resize(p.size(), 0);
+  flagged_ = system.cohesive_particles();
+  for (const std::uint32_t i : flagged_) cohesive_[i] = 1;
+  picked_.clear();
+  for (const auto& term : system.pair_terms()) {
+    if (term->bonding()) continue;  // the JKR pairs: sub-stepped, their events located there
+    const PairList& list = *term->pair_list();
+    for (std::size_t r = 0; r < list.row_count(); ++r) {
+      const std::uint32_t i = list.row_particle[r];
+      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+        const std::uint32_t code = list.neighbor[k];
+        const std::uint32_t j = code & kNeighborIndexMask;
+        if ((cohesive_[i] | cohesive_[j]) && pair_law_[p.material[i] * materials_ + p.material[j]].stiffness > 0.0)
+          picked_.push_back({i, j, code >> kNeighborIndexBits});
+      }
+    }
+  }
+  picked_at_build_ = build;
+  picked_from_listed_ = listed;
+}
+
+void DashpotOnsets::begin_step(const System& system) {
+  if (!any_damped_) return;
+  const ParticleArrays& p = system.particles();
+  refresh_pick(system);
+  for (const std::uint32_t i : started_) has_start_[i] = 0;
+  started_.clear();
+  start_position_.resize(p.size());
+  has_start_.resize(p.size(), 0);
+  auto record = [&](std::uint32_t i) {
+    if (has_start_[i]) return;
+    has_start_[i] = 1;
+    started_.push_back(i);
+    start_position_[i] = p.position[i];
+  };
+  if (any_damped_wall_) {
+    for (std::uint32_t i = 0; i < p.size(); ++i) record(i);
+    return;
+  }
+  for (const std::uint32_t i : system.cohesive_particles()) record(i);
+  for (const PickedPair& pair : picked_) {
+    record(pair.i);
+    record(pair.j);
+  }
+}
+
+std::uint64_t DashpotOnsets::correct(const System& system, double t0, double h, const std::vector<Vec3>& end_velocity,
                                      std::vector<Vec3>& velocity) {
   if (!any_damped_) return 0;
   const Scene& scene = system.scene();
@@ -60,8 +116,18 @@ std::uint64_t DashpotOnsets::correct(const System& system, const std::vector<Vec
   const PeriodicImages& images = system.images();
   const double x_length = images.shift[PeriodicImages::code(1, 0)].x;
   const double y_length = images.shift[PeriodicImages::code(0, 1)].y;
+  refresh_pick(system);  // after a rebuild in the step: from the new lists
+  // A bed particle a rebuild brought into a pair: its start from its drift, before any
+  // impulse below changes its velocity.
+  for (const PickedPair& pair : picked_)
+    for (const std::uint32_t i : {pair.i, pair.j})
+      if (!has_start_[i]) {
+        has_start_[i] = 1;
+        started_.push_back(i);
+        start_position_[i] = p.position[i] - velocity[i] * h;
+      }
   auto displacement = [&](std::uint32_t i) {
-    const Vec3 dx = p.position[i] - start_position[i];
+    const Vec3 dx = p.position[i] - start_position_[i];
     return Vec3{unwrapped(dx.x, x_length), unwrapped(dx.y, y_length), dx.z};
   };
   std::uint64_t events = 0;
@@ -71,34 +137,6 @@ std::uint64_t DashpotOnsets::correct(const System& system, const std::vector<Vec
     const double theta = crossing_fraction(g0, g1);
     return (g0 > 0.0 ? 0.5 - theta : theta - 0.5) * h;
   };
-  // The pairs with a cohesive particle (the slow-fast interaction; see the header), picked
-  // from the linear pair lists at each neighbour rebuild (every step in restricted mode,
-  // where the lists are the hybrid's filtered copies).
-  const std::uint64_t build = system.neighbor_search().build_count();
-  std::size_t listed = 0;  // with the build count, tells a list restored from a checkpoint
-  for (const auto& term : system.pair_terms()) listed += term->pair_list()->neighbor.size();
-  if (system.restricted() || build != picked_at_build_ || listed != picked_from_listed_) {
-    for (const std::uint32_t i : flagged_) cohesive_[i] = 0;
-    cohesive_.resize(p.size(), 0);
-    flagged_ = system.cohesive_particles();
-    for (const std::uint32_t i : flagged_) cohesive_[i] = 1;
-    picked_.clear();
-    for (const auto& term : system.pair_terms()) {
-      if (term->bonding()) continue;  // the JKR pairs: sub-stepped, their events located there
-      const PairList& list = *term->pair_list();
-      for (std::size_t r = 0; r < list.row_count(); ++r) {
-        const std::uint32_t i = list.row_particle[r];
-        for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
-          const std::uint32_t code = list.neighbor[k];
-          const std::uint32_t j = code & kNeighborIndexMask;
-          if ((cohesive_[i] | cohesive_[j]) && pair_law_[p.material[i] * materials_ + p.material[j]].stiffness > 0.0)
-            picked_.push_back({i, j, code >> kNeighborIndexBits});
-        }
-      }
-    }
-    picked_at_build_ = build;
-    picked_from_listed_ = listed;
-  }
   for (const PickedPair& pair : picked_) {
     const std::uint32_t i = pair.i, j = pair.j;
     const LinearLaw& law = pair_law_[p.material[i] * materials_ + p.material[j]];
@@ -122,13 +160,13 @@ std::uint64_t DashpotOnsets::correct(const System& system, const std::vector<Vec
     velocity[j] -= impulse * p.inverse_mass[j];
     ++events;
   }
-  if (const BottomWall* wall = system.bottom_wall()) {
+  if (const BottomWall* wall = any_damped_wall_ ? system.bottom_wall() : nullptr) {
     const double z0 = wall->motion().position(t0), z1 = wall->motion().position(t0 + h);
     const double wall_speed = wall->motion().velocity(t0 + h);
     for (std::size_t i = 0; i < p.size(); ++i) {
       const LinearLaw& law = wall_law_[p.material[i]];
       if (law.stiffness <= 0.0 || p.inverse_mass[i] == 0.0) continue;
-      const double g0 = start_position[i].z - p.radius[i] - z0;
+      const double g0 = start_position_[i].z - p.radius[i] - z0;
       const double g1 = p.position[i].z - p.radius[i] - z1;
       if ((g0 < 0.0) == (g1 < 0.0)) continue;
       const double gamma = linear_damping_for_restitution(law.restitution, mass_of(scene, p, i), law.stiffness);

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "dem/forces/walls.hpp"
+
 namespace dem {
 
 Multirate::Multirate(System& system, MultirateSettings settings)
@@ -50,10 +52,31 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   ParticleArrays& p = system.particles();
   const auto& cohesive = system.cohesive_particles();
   const double t0 = system.time();
-  // The step's start: the slow accelerations (for the velocity predictor) and the positions
-  // (for the located dashpot onsets).
-  if (settings_.predict_dashpot_velocity) step_start_force_ = p.force;
-  if (onsets_enabled_) step_start_position_ = p.position;
+  const Vec3 g = system.gravity();
+  // The slow forces at the step's end are taken at the velocities predicted there (the
+  // dashpots' v_n): v(t + h) = v(t + h/2) + (h/2) a(t) + O(h^2). With the half-step velocity
+  // instead, as plain velocity Verlet has it, every dashpot lags by h/2 and the scheme is
+  // first order (docs/performance.md, "Multirate: located contact onsets"). For the
+  // particles that drift, v(t + h/2) is the opening kick's, so the prediction is made here,
+  // in one pass before the kick with the kick's own arithmetic (System::kick_drift); the
+  // cohesive particles' follows their sub-steps, from their slow accelerations a(t), kept.
+  if (settings_.predict_dashpot_velocity) {
+    predicted_velocity_.resize(p.size());
+    const auto predict = [&](std::size_t i) {
+      Vec3 a = p.force[i] * p.inverse_mass[i];
+      a += g;
+      const Vec3 half_step = p.velocity[i] + a * opening_kick;
+      predicted_velocity_[i] = half_step + a * (0.5 * h);
+    };
+    for (std::size_t i = 0; i < p.size(); ++i) predict(i);
+    // The particles whose v(t + h/2) changes after the kick: the cohesive ones (sub-steps)
+    // and those the top wall may reflect; their a(t), kept.
+    kept_start_.clear();
+    for (const std::uint32_t i : cohesive) kept_start_.push_back({i, p.force[i] * p.inverse_mass[i] + g});
+    if (const TopWall* top = system.top_wall())
+      for (const std::uint32_t i : top->candidates()) kept_start_.push_back({i, p.force[i] * p.inverse_mass[i] + g});
+  }
+  if (onsets_enabled_) onsets_.begin_step(system);  // the start positions it locates events from
   cohesive_start_.resize(cohesive.size());
   for (std::size_t c = 0; c < cohesive.size(); ++c) cohesive_start_[c] = p.position[cohesive[c]];
   bool rebuild_due = system.kick_drift(opening_kick, h);  // slow kick for all; drift all
@@ -65,25 +88,18 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   }
   system.set_time(t_end);
   system.finish_drift(rebuild_due);
-  // The slow forces at the step's end, at the velocities predicted there (the dashpots'
-  // v_n): v(t + h) = v(t + h/2) + (h/2) a(t) + O(h^2). With the half-step velocity instead,
-  // as plain velocity Verlet has it, every dashpot lags by h/2 and the scheme is first order
-  // (docs/performance.md, "Multirate: located contact onsets").
   if (settings_.predict_dashpot_velocity) {
-    half_step_velocity_ = p.velocity;
-    const Vec3 g = system.gravity();
-    for (std::size_t i = 0; i < p.size(); ++i)
-      p.velocity[i] += (step_start_force_[i] * p.inverse_mass[i] + g) * (0.5 * h);
+    for (const KeptStart& kept : kept_start_)
+      predicted_velocity_[kept.i] = p.velocity[kept.i] + kept.acceleration * (0.5 * h);
   }
+  // The slow forces at the predicted velocities; then back to v(t + h/2) for the closing kick.
+  if (settings_.predict_dashpot_velocity) p.velocity.swap(predicted_velocity_);
   system.compute_forces(ForceGroup::slow);
-  if (settings_.predict_dashpot_velocity) {
-    predicted_velocity_.swap(p.velocity);
-    p.velocity.swap(half_step_velocity_);  // back to v(t + h/2); half_step_velocity_ is scratch now
-  }
+  if (settings_.predict_dashpot_velocity) p.velocity.swap(predicted_velocity_);
   // The dashpot jumps of the linear contacts that began or ended inside the step, located.
   if (onsets_enabled_)
-    onsets_located_ += onsets_.correct(system, step_start_position_, t0, h,
-                                       settings_.predict_dashpot_velocity ? predicted_velocity_ : p.velocity, p.velocity);
+    onsets_located_ += onsets_.correct(system, t0, h, settings_.predict_dashpot_velocity ? predicted_velocity_ : p.velocity,
+                                       p.velocity);
   ++stats_.macro_steps;
   ++stats_.force_evaluations;
   stats_.particle_steps += system.stepped_particle_count();

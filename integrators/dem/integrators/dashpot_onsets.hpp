@@ -42,15 +42,21 @@ class DashpotOnsets {
   // Whether any linear law of the scene is damped (else there is nothing to correct).
   bool any_damped() const { return any_damped_; }
 
-  // Call with the positions at the start of a step of length h, after the step (positions
-  // at its end, velocities the best estimate of those at its end): adds the located
-  // impulses of the pairs and wall contacts that began or ended inside the step to
-  // `velocity` (the system's velocities at the step's end, before its closing kick).
-  // `t0` is the step's start time. Returns the number of events located.
-  std::uint64_t correct(const System& system, const std::vector<Vec3>& start_position, double t0, double h,
-                        const std::vector<Vec3>& end_velocity, std::vector<Vec3>& velocity);
+  // Call at the start of a step (before the drift): records the start positions the step's
+  // events are located from, those of the cohesive particles and of the particles in the
+  // pairs it locates (all positions if the wall is damped).
+  void begin_step(const System& system);
+  // Call after the step (positions at its end, velocities the best estimate of those at its
+  // end): adds the located impulses of the pairs and wall contacts that began or ended
+  // inside the step to `velocity` (the system's velocities at the step's end, before its
+  // closing kick, those the bed particles drifted with). `t0` is the step's start time.
+  // Returns the number of events located.
+  std::uint64_t correct(const System& system, double t0, double h, const std::vector<Vec3>& end_velocity,
+                        std::vector<Vec3>& velocity);
 
  private:
+  // The pairs with a cohesive particle, picked again when the lists changed.
+  void refresh_pick(const System& system);
   struct LinearLaw {
     double stiffness = 0.0;    // N/m (0: not a linear law)
     double restitution = 1.0;  // gamma from it and the pair's reduced mass
@@ -59,6 +65,7 @@ class DashpotOnsets {
   std::vector<LinearLaw> pair_law_;  // materials_ x materials_
   std::vector<LinearLaw> wall_law_;  // per material
   bool any_damped_ = false;
+  bool any_damped_wall_ = false;
   std::vector<std::uint8_t> cohesive_;  // working data: 1 for a cohesive particle
   std::vector<std::uint32_t> flagged_;  // the particles cohesive_ flags
   struct PickedPair {
@@ -68,6 +75,12 @@ class DashpotOnsets {
   std::vector<PickedPair> picked_;  // the linear pairs with a cohesive particle, from the lists
   std::uint64_t picked_at_build_ = ~std::uint64_t{0};  // the neighbour build they were picked at
   std::size_t picked_from_listed_ = 0;  // and the lists' total length then
+  // The step's start positions, by particle index, of the particles has_start_ flags (those
+  // it lists): a rebuild inside the step may pick a pair whose bed particle has none; it
+  // drifted, x(t0) = x(t0 + h) - h v (up to round-off).
+  std::vector<Vec3> start_position_;
+  std::vector<std::uint8_t> has_start_;
+  std::vector<std::uint32_t> started_;
 };
 
 }  // namespace dem

@@ -82,7 +82,14 @@ class Multirate : public Integrator {
   bool onsets_enabled_ = true;  // locate_dashpot_events and some linear law is damped
   std::uint64_t onsets_located_ = 0;
   // Working data of a macro step.
-  std::vector<Vec3> step_start_force_, step_start_position_, half_step_velocity_, predicted_velocity_;
+  std::vector<Vec3> predicted_velocity_;           // by particle: v(t + h) predicted
+  // The particles whose v(t + h/2) changes after the opening kick (the cohesive particles,
+  // then the top wall's candidates, which it may reflect): their slow a(t).
+  struct KeptStart {
+    std::uint32_t i;
+    Vec3 acceleration;
+  };
+  std::vector<KeptStart> kept_start_;
   double next_step_s_ = 0.0;
   double resume_step_s_ = 0.0;  // the rest of the macro step the last landing cut short (0: none)
   std::uint64_t grown_steps_ = 0;

@@ -64,6 +64,8 @@ class BottomWall {
   double worst_overlap() const { return worst_overlap_m_; }
   std::uint32_t worst_particle() const { return worst_particle_; }
   std::size_t candidate_count() const { return candidates_.size(); }
+  // The particles reflect() looks at (those within a skin of the plane at the last selection).
+  const std::vector<std::uint32_t>& candidates() const { return candidates_; }
   // Checkpoints: the contacts' tangential and rolling histories (entries `prefix`_*).
   virtual void save_history(StateRecord& record, const std::string& prefix, const ParticleArrays& particles) const = 0;
   virtual void load_history(const StateRecord& record, const std::string& prefix) = 0;
@@ -294,6 +296,8 @@ class TopWall {
     return any;
   }
   std::size_t candidate_count() const { return candidates_.size(); }
+  // The particles reflect() looks at (those within a skin of the plane at the last selection).
+  const std::vector<std::uint32_t>& candidates() const { return candidates_; }
 
  private:
   double z_;
