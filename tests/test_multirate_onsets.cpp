@@ -117,7 +117,7 @@ TEST_CASE("multirate: second order across damped linear-contact onsets next to a
   // (measured 3.2 and 3.2). A first-order error gives 2 or less: without the two corrections
   // the rupture-time error falls by 2.05, 1.85 and 1.64 (measured), and that is asserted too,
   // so that the test tells the two apart. Asserted on the rupture time (the paper's
-  // observable) over t_c/25 -> t_c/50 -> t_c/100; the halving to t_c/200 is printed (measured
+  // observable) over t_c/25 -> t_c/50 -> t_c/100; the halving to t_c/200 below (measured
   // 2.9: at 9e-12 s the error is within reach of terms of higher order in the coupling of
   // the sub-steps to the macro step, docs/performance.md). The final velocities are printed.
   for (std::size_t k = 0; k < 2; ++k) {
@@ -125,6 +125,12 @@ TEST_CASE("multirate: second order across damped linear-contact onsets next to a
     CHECK(both.rupture[k] / both.rupture[k + 1] >= 3.0);
     CHECK(plain.rupture[k] / plain.rupture[k + 1] < 2.5);
   }
+  // The halving to t_c/200 (measured 2.9) is asserted against first order only (bound 2.5,
+  // the first-order runs give 2 or less): a predictor that takes the cohesive particles'
+  // end-of-step velocity from the opening kick instead of from their sub-steps (their JKR
+  // velocity change left out of the dashpot, a lag of one macro step) passes the first two
+  // halvings (3.75, 4.27) and fails this one (0.99).
+  CHECK(both.rupture[2] / both.rupture[3] >= 2.5);
   MESSAGE("rupture-time error ratios with both corrections: " << both.rupture[0] / both.rupture[1] << ", "
                                                               << both.rupture[1] / both.rupture[2] << ", "
                                                               << both.rupture[2] / both.rupture[3]);
