@@ -29,6 +29,8 @@ else()
   dem_add_test(test_paper_friction test_main.cpp test_paper_friction.cpp)
 endif()
 dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.cpp)
+# The time-reversible JKR sub-step (issue 11, point 5): 1000 oscillations of a bonded pair.
+dem_add_test(test_reversible_substep test_main.cpp test_reversible_substep.cpp)
 # The neighbour build: the same lists for 1-4 threads, the brute force's pairs (issue 11).
 dem_add_test(test_neighbor_threads test_main.cpp test_neighbor_threads.cpp)
 # Threads (issue 11, point 1): the same state, bit for bit, at 1, 2 and 4 threads.

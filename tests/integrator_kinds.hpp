@@ -18,12 +18,6 @@
 
 namespace dem::test {
 
-// The JKR sub-step tolerance an adaptive integrator was built with.
-inline double integrator_tolerance(const Integrator& integrator) {
-  const auto* multirate = dynamic_cast<const Multirate*>(&integrator);
-  return multirate ? multirate->settings().substeps.tolerance : 0.0;
-}
-
 struct FixedStep {
   static constexpr IntegratorKind kind = IntegratorKind::fixed;
   static constexpr const char* name = "fixed";
@@ -68,18 +62,24 @@ struct MultirateStep {
   // oscillation, whose bound follows from the sub-step error control (below).
   static constexpr double jkr_work_tolerance = FixedStep::jkr_work_tolerance;
   static constexpr double jkr_oscillation_energy_tolerance = FixedStep::jkr_oscillation_energy_tolerance;
-  // Undamped JKR oscillation: the adaptive sub-steps are not symplectic (their length
-  // varies), so the energy error accumulates rather than staying bounded. The error control
-  // keeps each sub-step's position error below tolerance * L (L: the JKR range) under a force
-  // of at most F_c, so over N sub-steps |E(t) - E(0)| <= N F_c tolerance L (linear
-  // accumulation of the per-step bound). Measured at tolerance 1e-6: 7.6e-20 J over 12
-  // oscillations, about 1.4e-3 W (the fixed step: 3.6e-5 W; at tolerance 1e-8, 1.25e-5 W).
-  static double jkr_oscillation_energy_bound(const Integrator& integrator, const HertzJkr& law, double) {
-    double substeps = 0.0;
-    for (const auto& [name, value] : integrator.report())
+  // Undamped JKR oscillation: the sub-step is constant along an undamped orbit (chosen from
+  // its energy, integrators/dem/integrators/orbit_step_size.hpp) and each macro interval is
+  // divided into equal sub-steps, so the sub-stepping is a constant-step velocity Verlet,
+  // symplectic: its energy error stays bounded as the fixed step's does, (omega0 h)^2 of the
+  // 2.31 W well (FixedStep above), with h the sub-step, the mean over the run (macro step times
+  // intervals over sub-steps; the macro step is constant here). Measured at tolerance 1e-6
+  // (h = 7.1e-8 s, bound 8.3e-4 W): 1.77e-4 W. The local error controller this replaced
+  // accumulated 1.36e-3 W over the 12 oscillations, above this bound.
+  static double jkr_oscillation_energy_bound(const Integrator& integrator, const HertzJkr&, double work_of_separation) {
+    double substeps = 0.0, intervals = 0.0;
+    for (const auto& [name, value] : integrator.report()) {
       if (name == "jkr_substeps") substeps = value;
-    const double range = law.zero_load_overlap() - law.rupture_overlap();
-    return substeps * law.pull_off_force() * integrator_tolerance(integrator) * range;
+      if (name == "jkr_intervals") intervals = value;
+    }
+    if (substeps <= 0.0) return 0.0;
+    const double h = integrator.next_step_size() * intervals / substeps;
+    constexpr double omega0 = 2.69e5;  // /s, sqrt(k/m*) at zero load (FixedStep above)
+    return (omega0 * h) * (omega0 * h) * 2.31 * work_of_separation;
   }
   static constexpr double gas_energy_tolerance = FixedStep::gas_energy_tolerance;
   static constexpr double column_energy_gain_tolerance = FixedStep::column_energy_gain_tolerance;

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <limits>
 
+#include "dem/integrators/orbit_step_size.hpp"
 #include "dem/numerical_error.hpp"
 
 namespace dem {
@@ -23,6 +24,7 @@ JkrSubstepper::JkrSubstepper(JkrSubstepperSettings settings)
 
 void JkrSubstepper::save_state(StateRecord& r) const {
   r.set("jkr_step", step_s_, "s", "");
+  r.set("jkr_intervals_since_rejection", intervals_since_rejection_);
   r.set("jkr_intervals", stats_.intervals);
   r.set("jkr_substeps", stats_.substeps);
   r.set("jkr_rejected", stats_.rejected);
@@ -32,6 +34,7 @@ void JkrSubstepper::save_state(StateRecord& r) const {
 
 void JkrSubstepper::load_state(const StateRecord& r) {
   step_s_ = r.real("jkr_step");
+  intervals_since_rejection_ = r.has("jkr_intervals_since_rejection") ? r.count("jkr_intervals_since_rejection") : 0;
   stats_.intervals = r.count("jkr_intervals");
   stats_.substeps = r.count("jkr_substeps");
   stats_.rejected = r.count("jkr_rejected");
@@ -152,6 +155,33 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
   return hi;
 }
 
+// The planned sub-step from the orbit bounds (orbit_step_size.hpp): the local error
+// (h^3/6) J_i and the resolution h v_max each at 0.729 = 0.9^3 of their limit (the
+// controller's safety factor), over every particle in an active pair; an unbonded pair's
+// resolution at its present closing speed (free flight).
+double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v) {
+  constexpr double kTarget = 0.729;
+  jerk_bound_.assign(moved_.size(), 0.0);
+  double step = settings_.max_step_s;
+  const double resolution_limit = std::cbrt(kTarget) * 0.25 * jkr_range_m_;
+  for (const ActivePair& p : pairs_) {
+    const double rate = -normal_velocity(p, x, v);  // d overlap / dt
+    if (!p.term->bond_states()[p.k].bonded) {
+      if (rate > 0.0) step = std::min(step, resolution_limit / rate);
+      continue;
+    }
+    const double m_star = 1.0 / (inverse_mass_[p.slot_i] + inverse_mass_[p.slot_j]);
+    const BondedOrbitBound bound = bonded_orbit_bound(p.law, overlap(p, x), rate, m_star);
+    if (bound.max_speed_m_per_s > 0.0) step = std::min(step, resolution_limit / bound.max_speed_m_per_s);
+    const double k_v = bound.max_stiffness_n_per_m * bound.max_speed_m_per_s;
+    jerk_bound_[p.slot_i] += k_v * inverse_mass_[p.slot_i];
+    jerk_bound_[p.slot_j] += k_v * inverse_mass_[p.slot_j];
+  }
+  const double jerk = *std::max_element(jerk_bound_.begin(), jerk_bound_.end());
+  if (jerk > 0.0) step = std::min(step, std::cbrt(6.0 * kTarget * settings_.tolerance * jkr_range_m_ / jerk));
+  return std::clamp(step, settings_.min_step_s, settings_.max_step_s);
+}
+
 void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, double t_end_s) {
   ParticleArrays& particles = system.particles();
   collect_active_pairs(system, interval_s);
@@ -206,22 +236,37 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     }
     return changed;
   };
-  apply_state_conditions(t0_s);
+  const bool formed_at_start = apply_state_conditions(t0_s);
   accelerations(x_, v_, a_);
 
   const double range = jkr_range_m_;
   const double error_scale = settings_.tolerance * range;
-  if (step_s_ <= 0.0) step_s_ = std::min(interval_s, 1e-9);  // the controller corrects it at once
+  if (step_s_ <= 0.0 || formed_at_start) {
+    const double predicted = predicted_step(x_, v_);
+    step_s_ = step_s_ <= 0.0 ? predicted : std::min(step_s_, predicted);
+  }
   double t = 0.0;
   // The time of a point t in the interval; its end is t_end (what the macro step sets the
   // system's time to), so that an event there is not an ulp past it.
   auto at = [&](double t_in) { return t_in == interval_s ? t_end_s : t0_s + t_in; };
   std::vector<std::size_t>& event_pairs = event_pairs_;
+  // A segment: what is left of the interval, in n equal sub-steps of at most h_plan (the last
+  // ends on the interval's end exactly). An event, a failed trial or a new plan starts another.
+  double segment_start = 0.0, segment_step = 0.0;
+  std::uint64_t segment_substeps = 1, segment_index = 0;
+  auto begin_segment = [&] {
+    const double left = interval_s - t;
+    segment_start = t;
+    segment_substeps = static_cast<std::uint64_t>(std::max(1.0, std::ceil(left / step_s_ * (1.0 - 1e-12))));
+    segment_step = left / static_cast<double>(segment_substeps);
+    segment_index = 0;
+  };
+  begin_segment();
+  bool failed_trial = false;
   while (interval_s - t > 0.0) {
-    double h = std::min(step_s_, interval_s - t);
-    if (interval_s - t - h < 1e-6 * h) h = interval_s - t;  // no sliver at the end of the interval
-    const double planned = step_s_;
-    const bool ends_interval_early = h < planned;  // cut by the interval's end (a shortened macro step, say)
+    double h = segment_index + 1 >= segment_substeps
+                   ? interval_s - t
+                   : segment_start + static_cast<double>(segment_index + 1) * segment_step - t;
 
     auto trial = [&](double step) {
       for (std::size_t s = 0; s < slots; ++s) {
@@ -280,7 +325,9 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
                                          settings_.min_step_s, t0_s + t, error_norm),
                              t0_s + t);
       }
-      step_s_ = controller_.propose(h, error_norm);
+      step_s_ = std::min(step_s_, controller_.propose(h, error_norm));
+      failed_trial = true;
+      begin_segment();
       continue;
     }
 
@@ -293,12 +340,8 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     overlap_now_.swap(overlap_trial_);
     t = (interval_s - t - h <= 0.0) ? interval_s : t + h;
     ++stats_.substeps;
+    ++segment_index;
     stats_.particle_substeps += slots;
-    // An event-cut step says nothing of the next; one cut by the interval's end keeps the plan
-    // unless its error asks for less, so a short interval does not shrink the carried sub-step.
-    if (!cut)
-      step_s_ = ends_interval_early ? controller_.propose_after_cut(h, error_norm, planned)
-                                    : controller_.propose(h, error_norm);
 
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
@@ -308,7 +351,12 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
       changed = true;
     }
     changed |= apply_state_conditions(at(t));
-    if (changed) accelerations(x_, v_, a_);
+    if (changed) {
+      accelerations(x_, v_, a_);
+      // A new bond may need a finer sub-step (a rupture never does); the grid restarts here.
+      step_s_ = std::min(step_s_, predicted_step(x_, v_));
+    }
+    if (cut || changed) begin_segment();
 
     // Loading history of the bonds, and the overlap bound.
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
@@ -332,6 +380,13 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
   for (std::size_t s = 0; s < slots; ++s) {
     particles.position[moved_[s]] = x_[s];
     particles.velocity[moved_[s]] = v_[s];
+  }
+  // Raising the plan: to the prediction from the orbits' energies, every fourth interval
+  // after four without a failed trial, when it exceeds the plan by more than the dead band.
+  intervals_since_rejection_ = failed_trial ? 0 : intervals_since_rejection_ + 1;
+  if (step_s_ < interval_s && intervals_since_rejection_ >= 4 && intervals_since_rejection_ % 4 == 0) {
+    const double predicted = predicted_step(x_, v_);
+    if (predicted > 1.25 * step_s_) step_s_ = predicted;
   }
 }
 

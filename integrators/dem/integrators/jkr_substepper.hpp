@@ -10,12 +10,24 @@
 // by bracketed root finding to a bracket of 1e-21 s (a few units of round-off of the
 // sub-step) and the sub-step is cut there, since the force jumps at both events.
 //
-// Sub-step size: each trial step is judged by two criteria, normalised so that <= 1 passes:
+// Sub-step size (time-reversible in the sense of orbit_step_size.hpp): the macro interval, or
+// what is left of it after an event, is divided into n EQUAL sub-steps, n = ceil(left / h_plan),
+// so that between events the sub-stepping is a constant-step velocity Verlet: symplectic and
+// symmetric. The planned sub-step h_plan is not chosen from the phase on the orbit but from
+// its energy (orbit_step_size.hpp): the step meeting the tolerance at the orbit's worst point,
+// invariant along an undamped orbit, so an undamped bonded pair runs at one constant sub-step
+// and its energy error stays bounded (tests/test_reversible_substep.cpp). h_plan is predicted
+// at the first interval and lowered at each new bond; it is raised to the prediction only when
+// that exceeds it by more than 25% (a dead band, so that the energy's O(h^2) wobble cannot
+// flip n) and no trial failed in the last few intervals (a damped orbit's energy falls).
+// Each trial sub-step is still judged by the two criteria of the local controller, normalised
+// so that <= 1 passes:
 //   local error    (h^2/6) |a(t+h) - a(t)| <= tolerance * L   (Verlet's position error h^3 j/6,
 //                                                              the jerk j from the two accelerations)
 //   resolution     |overlap change| <= L / 4 over the sub-step (no event can hide inside one)
-// with L = zero-load overlap - rupture overlap, the JKR range (3.47e-9 m for the paper).
-// The StepSizeController accepts or rejects and proposes the next sub-step.
+// with L = zero-load overlap - rupture overlap, the JKR range (3.47e-9 m for the paper); a
+// failed trial (where the prediction is not a bound: several bonds per particle exchanging
+// energy, damping) lowers h_plan by the StepSizeController and re-divides what is left.
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -52,7 +64,7 @@ class JkrSubstepper {
   void integrate(System& system, double t0_s, double interval_s, double t_end_s);
 
   const JkrSubstepperStats& stats() const { return stats_; }
-  // Checkpoints: the carried sub-step and the statistics (entries prefixed "jkr_").
+  // Checkpoints: the planned sub-step, its growth counter and the statistics (entries prefixed "jkr_").
   void save_state(StateRecord& record) const;
   void load_state(const StateRecord& record);
   const JkrSubstepperSettings& settings() const { return settings_; }
@@ -78,7 +90,10 @@ class JkrSubstepper {
   JkrSubstepperSettings settings_;
   StepSizeController controller_;
   JkrSubstepperStats stats_;
-  double step_s_ = 0.0;  // next sub-step, carried across intervals (0: not yet known)
+  double predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v);
+
+  double step_s_ = 0.0;  // the planned sub-step h_plan, carried across intervals (0: not yet known)
+  std::uint64_t intervals_since_rejection_ = 0;  // h_plan is raised only after a few without a failed trial
 
   // Working data of one interval, by slot (one slot per moved particle).
   std::vector<std::uint32_t> moved_;        // particle index of each slot
@@ -90,6 +105,7 @@ class JkrSubstepper {
   std::vector<double> overlap_now_, overlap_trial_;
   std::vector<std::pair<std::size_t, double>> located_;  // (pair, event time in the step)
   std::vector<std::size_t> event_pairs_;
+  std::vector<double> jerk_bound_;  // by slot: the orbit bound sum k_max v_max / m_i
   double jkr_range_m_ = 0.0;
 };
 
