@@ -68,8 +68,8 @@ struct MultirateStep {
   // symplectic: its energy error stays bounded as the fixed step's does, (omega0 h)^2 of the
   // 2.31 W well (FixedStep above), with h the sub-step, the mean over the run (macro step times
   // intervals over sub-steps; the macro step is constant here). Measured at tolerance 1e-6
-  // (h = 7.1e-8 s, bound 8.3e-4 W): 1.77e-4 W. The local error controller this replaced
-  // accumulated 1.36e-3 W over the 12 oscillations, above this bound.
+  // (h = 3.1e-8 s, bound 1.65e-4 W): 3.52e-5 W. The local error controller this replaced
+  // accumulated 1.36e-3 W over the 12 oscillations, 8 times this bound.
   static double jkr_oscillation_energy_bound(const Integrator& integrator, const HertzJkr&, double work_of_separation) {
     double substeps = 0.0, intervals = 0.0;
     for (const auto& [name, value] : integrator.report()) {

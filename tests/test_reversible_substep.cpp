@@ -96,6 +96,7 @@ struct OscillationRun {
   double t_end = 0.0, worst = 0.0, wall_s = 0.0;
   std::size_t macro_steps = 0;
   double substeps = 0.0, trials = 0.0, rejected = 0.0;
+  double roundoff_w = 0.0;  // the trend's resolution over the run (below)
   analysis::LineFit fit;  // of the block means (below)
 };
 
@@ -167,6 +168,13 @@ OscillationRun undamped_pair(int oscillations, std::optional<double> max_dt) {
   run.fit = analysis::fit_line(bt, be);
   run.substeps = report_value(*integrator, "jkr_substeps");
   run.rejected = report_value(*integrator, "jkr_substeps_rejected");
+  // Round-off: each sub-step rounds the positions to an ulp of |x| (5e-4 m: 1.1e-19 m), an
+  // energy change of up to F ulp with |F| <= 2 F_c on the orbit; with random signs these walk
+  // to sqrt(N) 2 F_c ulp over N sub-steps. The trend's resolution is 3 times that (1.2e-6 W at
+  // 785 sub-steps an oscillation): a drift below it cannot be told from round-off.
+  const double x_scale = std::max(norm(sys.particles().position[0]), norm(sys.particles().position[1]));
+  const double ulp = std::nextafter(x_scale, 1.0) - x_scale;
+  run.roundoff_w = 3.0 * std::sqrt(run.substeps) * 2.0 * law.pull_off_force() * ulp / w;
   run.trials = run.substeps + run.rejected;
   const double drift = run.fit.slope * run.t_end;
   MESSAGE("undamped bonded JKR pair, tolerance 1e-6, max_dt " << (max_dt ? *max_dt : 100.0 * paper_step()) << " s, "
@@ -174,7 +182,7 @@ OscillationRun undamped_pair(int oscillations, std::optional<double> max_dt) {
           << " macro steps): max |E - E0| = " << run.worst << " W; slope " << run.fit.slope << " +- "
           << run.fit.slope_stderr << " W/s (standard error, " << bt.size() << " block means), would-be drift over the run "
           << drift << " +- " << 1.98 * run.fit.slope_stderr * run.t_end << " W (95%); " << run.substeps / oscillations
-          << " sub-steps and " << run.trials / oscillations << " force evaluations per oscillation; "
+          << " sub-steps (round-off resolution of the drift " << run.roundoff_w << " W) and " << run.trials / oscillations << " force evaluations per oscillation; "
           << 1e6 * run.wall_s / oscillations << " us wall time per oscillation");
   return run;
 }
@@ -186,14 +194,16 @@ constexpr int kOscillations = 1000;  // 0.5 s in Release
 TEST_CASE("reversible JKR sub-step: an undamped bonded pair over 1000 oscillations at the default macro step") {
   // The default macro step of a scene without linear contacts: 100 dt = 3.17e-6 s, 8 a period.
   const OscillationRun run = undamped_pair(kOscillations, std::nullopt);
-  // The issue's bound on the error (measured 1.75e-4 W: Verlet's bounded O(h^2) oscillation of
-  // the energy at the sub-step h = 7.1e-8 s, (omega0 h)^2 2.31 W = 8.3e-4 W as in
+  // The issue's bound on the error (measured 3.5e-5 W: Verlet's bounded O(h^2) oscillation of
+  // the energy at the sub-step h = 3.2e-8 s, (omega0 h)^2 2.31 W = 1.7e-4 W as in
   // tests/integrator_kinds.hpp; the local controller this replaced: 7.9e-2 W).
   CHECK(run.worst < 1e-3);
-  // No trend: the slope of the block means is consistent with zero, |slope| < 2 standard errors
-  // (a 95% test; the local controller this replaced drifts at -3.17 +- 0.002 W/s, 1600 standard
-  // errors, and the earlier symmetric-root attempt at 1.8e-3 +- 1.9e-5 W/s, 95).
-  CHECK(std::abs(run.fit.slope) < 2.0 * run.fit.slope_stderr);
+  // No trend: the drift the fitted slope makes over the run is within 2 standard errors (a 95%
+  // test) plus the round-off resolution (above). Measured 1.0e-7 +- 0.6e-7 W against a
+  // resolution of 1.2e-6 W + 2 sigma; the local controller this replaced drifts by -7.9e-2 W
+  // (slope -3.17 +- 0.002 W/s), the earlier symmetric-root attempt by 4.5e-5 W.
+  const double drift = std::abs(run.fit.slope) * run.t_end;
+  CHECK(drift < 2.0 * run.fit.slope_stderr * run.t_end + run.roundoff_w);
   // One constant sub-step: an undamped orbit's energy is invariant, so the plan never changes
   // and nothing is rejected (a rejection would be a change of the step in mid-orbit).
   CHECK(run.rejected == 0.0);
@@ -202,9 +212,9 @@ TEST_CASE("reversible JKR sub-step: an undamped bonded pair over 1000 oscillatio
 TEST_CASE("reversible JKR sub-step: the same pair at a macro step of 1e-6 s") {
   // The earlier symmetric-root attempt left a drift that depended on where the macro-step
   // ends fell in the orbit (docs/performance.md); here 1e-6 s, 25 a period, not commensurate
-  // with the sub-step: each interval holds 15 equal sub-steps of 6.7e-8 s.
+  // with the sub-step: each interval holds 32 equal sub-steps of 3.1e-8 s.
   const OscillationRun run = undamped_pair(kOscillations, 1e-6);
   CHECK(run.worst < 1e-3);  // the issue's bound
-  CHECK(std::abs(run.fit.slope) < 2.0 * run.fit.slope_stderr);  // no trend (as above)
+  CHECK(std::abs(run.fit.slope) * run.t_end < 2.0 * run.fit.slope_stderr * run.t_end + run.roundoff_w);  // as above
   CHECK(run.rejected == 0.0);
 }

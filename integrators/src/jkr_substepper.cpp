@@ -155,15 +155,21 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
   return hi;
 }
 
-// The planned sub-step from the orbit bounds (orbit_step_size.hpp): the local error
-// (h^3/6) J_i and the resolution h v_max each at 0.729 = 0.9^3 of their limit (the
-// controller's safety factor), over every particle in an active pair; an unbonded pair's
-// resolution at its present closing speed (free flight).
+// The planned sub-step from the orbit bounds (orbit_step_size.hpp): 0.4 of the step at
+// which the local error (h^3/6) J_i reaches the tolerance, and the resolution h v_max at 0.9
+// of its limit (the controller's safety factor), over every particle in an active pair; an
+// unbonded pair's resolution at its present closing speed (free flight).
+// Why 0.4: a constant step's error is a phase lag, Verlet's frequency error (omega h)^2/24,
+// of one sign all along the orbit, where the local controller's varying steps partly
+// cancelled theirs; at the local-error step (0.9) the ARKODE-referenced rebound errors of
+// sticking pairs (docs/work_precision.md (a), worst at 0.5 v_stick) were up to 3.9 times the
+// controller's (8.29e-3 against 2.12e-3 at tolerance 1e-4); at 0.45 they equal it (2.11e-3), at 0.4 they are below it at every
+// tolerance from 1e-2 to 1e-7 (docs/performance.md, "Reversible JKR sub-step").
 double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v) {
-  constexpr double kTarget = 0.729;
+  constexpr double kLocalErrorFraction = 0.4;
   jerk_bound_.assign(moved_.size(), 0.0);
   double step = settings_.max_step_s;
-  const double resolution_limit = std::cbrt(kTarget) * 0.25 * jkr_range_m_;
+  const double resolution_limit = 0.9 * 0.25 * jkr_range_m_;
   for (const ActivePair& p : pairs_) {
     const double rate = -normal_velocity(p, x, v);  // d overlap / dt
     if (!p.term->bond_states()[p.k].bonded) {
@@ -178,7 +184,7 @@ double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vect
     jerk_bound_[p.slot_j] += k_v * inverse_mass_[p.slot_j];
   }
   const double jerk = *std::max_element(jerk_bound_.begin(), jerk_bound_.end());
-  if (jerk > 0.0) step = std::min(step, std::cbrt(6.0 * kTarget * settings_.tolerance * jkr_range_m_ / jerk));
+  if (jerk > 0.0) step = std::min(step, kLocalErrorFraction * std::cbrt(6.0 * settings_.tolerance * jkr_range_m_ / jerk));
   return std::clamp(step, settings_.min_step_s, settings_.max_step_s);
 }
 
