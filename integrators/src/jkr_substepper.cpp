@@ -163,8 +163,9 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
 // of one sign all along the orbit, where the local controller's varying steps partly
 // cancelled theirs; at the local-error step (0.9) the ARKODE-referenced rebound errors of
 // sticking pairs (docs/work_precision.md (a), worst at 0.5 v_stick) were up to 3.9 times the
-// controller's (8.29e-3 against 2.12e-3 at tolerance 1e-4); at 0.45 they equal it (2.11e-3), at 0.4 they are below it at every
-// tolerance from 1e-2 to 1e-7 (docs/performance.md, "Reversible JKR sub-step").
+// controller's (8.29e-3 against 2.12e-3 at tolerance 1e-4); at 0.45 they equal it (2.11e-3);
+// at 0.4 they are below it at every tolerance from 1e-2 to 1e-7 (docs/performance.md,
+// "Reversible JKR sub-step").
 double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v) {
   constexpr double kLocalErrorFraction = 0.4;
   jerk_bound_.assign(moved_.size(), 0.0);
