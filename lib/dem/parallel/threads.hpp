@@ -15,11 +15,12 @@ int thread_count();
 // The grain of the parallel loops: a loop over fewer items (particles, or pairs of a list) runs
 // on the calling thread. Waking a team of threads and joining it costs 3 to 13 us on this 2-core
 // VM (docs/performance.md, "Threads"), so a loop must hold tens of microseconds of work to gain:
-// the paper's bed (4096 particles, 12032 pairs, ~75 us per step on one thread) is just above
-// it, the agglomerate's lists and the wall's candidates (a few hundred) below. Both paths give
-// the same bits, so the grain changes speed only; tests lower it to run the threaded paths on
-// small scenes. Process-wide, like the thread count.
-constexpr std::size_t kDefaultParallelMinItems = 4096;
+// the paper's bed (4096 particles, 12032 pairs, ~75 us per step on one thread) ran at 0.55x on
+// two threads against one at a grain of 4096 on a quiet machine, so it stays under the grain;
+// the 64^3 bed (262144 particles) is far above it. Both paths give the same bits, so the grain
+// changes speed only; tests lower it to run the threaded paths on small scenes. Process-wide,
+// like the thread count.
+constexpr std::size_t kDefaultParallelMinItems = 32768;
 std::size_t parallel_min_items();
 void set_parallel_min_items(std::size_t items);
 
