@@ -7,19 +7,12 @@
 #include <string>
 
 #include "dem/parallel/parallel_for.hpp"
+#include "dem/periodic_box.hpp"
 #include "dem/parallel/threads.hpp"
 
 namespace dem {
 
 namespace {
-
-// Wraps a coordinate into [0, length).
-double wrap(double coordinate, double length) {
-  double wrapped = coordinate - length * std::floor(coordinate / length);
-  if (wrapped >= length) wrapped -= length;  // floor round-off at the upper edge
-  if (wrapped < 0.0) wrapped = 0.0;
-  return wrapped;
-}
 
 int cell_index_along(double coordinate, double origin, double cell_size, int cell_count) {
   // Clamped as a double first: a far particle's index must not overflow the int.
@@ -347,8 +340,8 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
     double z_min = std::numeric_limits<double>::infinity(), z_max = -std::numeric_limits<double>::infinity();
     for (std::size_t i = begin; i < end; ++i) {
       Vec3& x = position[i];
-      x.x = wrap(x.x, lx);
-      x.y = wrap(x.y, ly);
+      x.x = wrapped_into_box(x.x, lx);
+      x.y = wrapped_into_box(x.y, ly);
       if ((b == 0 && i == 0) || x.z < z_min) z_min = x.z;
       if ((b == 0 && i == 0) || x.z > z_max) z_max = x.z;
     }

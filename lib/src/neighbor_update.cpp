@@ -4,17 +4,11 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "dem/periodic_box.hpp"
+
 namespace dem {
 
 namespace {
-
-// Wraps a coordinate into [0, length) (as the full build does).
-double wrap(double coordinate, double length) {
-  double wrapped = coordinate - length * std::floor(coordinate / length);
-  if (wrapped >= length) wrapped -= length;  // floor round-off at the upper edge
-  if (wrapped < 0.0) wrapped = 0.0;
-  return wrapped;
-}
 
 int cell_along(double coordinate, double cell_size, int cells) {
   const double c = std::floor(coordinate / cell_size);
@@ -141,8 +135,8 @@ void NeighborUpdate::rebuild_all(ParticleArrays& particles, NeighborSearch& sear
   rebinned_now_.assign(n, 1);
   double z_min = n == 0 ? 0.0 : particles.position[0].z;
   for (Vec3& x : particles.position) {
-    x.x = wrap(x.x, config_.x_length_m);
-    x.y = wrap(x.y, config_.y_length_m);
+    x.x = wrapped_into_box(x.x, config_.x_length_m);
+    x.y = wrapped_into_box(x.y, config_.y_length_m);
     z_min = std::min(z_min, x.z);
   }
   // The grid starts a layer below the lowest particle and grows upwards to at most about 8
@@ -188,8 +182,8 @@ void NeighborUpdate::update(ParticleArrays& particles, NeighborSearch& search, s
   }
   for (const std::uint32_t i : movers_) {
     Vec3& x = particles.position[i];
-    x.x = wrap(x.x, config_.x_length_m);
-    x.y = wrap(x.y, config_.y_length_m);
+    x.x = wrapped_into_box(x.x, config_.x_length_m);
+    x.y = wrapped_into_box(x.y, config_.y_length_m);
     search.set_reference_position(i, x);
     remove(i);
     insert(i, x);
