@@ -58,18 +58,14 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   // dashpots' v_n): v(t + h) = v(t + h/2) + (h/2) a(t) + O(h^2). With the half-step velocity
   // instead, as plain velocity Verlet has it, every dashpot lags by h/2 and the scheme is
   // first order (docs/performance.md, "Multirate: located contact onsets"). For the
-  // particles that drift, v(t + h/2) is the opening kick's, so the prediction is made here,
-  // in one pass before the kick with the kick's own arithmetic (System::kick_drift); the
-  // cohesive particles' follows their sub-steps, from their slow accelerations a(t), kept.
+  // particles that drift, v(t + h/2) is the opening kick's, so the kick-drift pass makes the
+  // prediction from the kick's own acceleration (System::kick_drift, VelocityPrediction; in
+  // restricted mode, the hybrid's, for the active particles); the cohesive particles'
+  // follows their sub-steps, from their slow accelerations a(t), kept.
+  VelocityPrediction prediction;
   if (settings_.predict_dashpot_velocity) {
     predicted_velocity_.resize(p.size());
-    const auto predict = [&](std::size_t i) {
-      Vec3 a = p.force[i] * p.inverse_mass[i];
-      a += g;
-      const Vec3 half_step = p.velocity[i] + a * opening_kick;
-      predicted_velocity_[i] = half_step + a * (0.5 * h);
-    };
-    system.for_each_stepped_particle(predict);  // (restricted mode, the hybrid's: the active ones)
+    prediction = {predicted_velocity_.data(), 0.5 * h};
     // The particles whose v(t + h/2) changes after the kick: the cohesive ones (sub-steps)
     // and those the top wall may reflect; their a(t), kept.
     kept_start_.clear();
@@ -80,7 +76,8 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
   if (onsets_enabled_) onsets_.begin_step(system);  // the start positions it locates events from
   cohesive_start_.resize(cohesive.size());
   for (std::size_t c = 0; c < cohesive.size(); ++c) cohesive_start_[c] = p.position[cohesive[c]];
-  bool rebuild_due = system.kick_drift(opening_kick, h);  // slow kick for all; drift all
+  // slow kick for all; drift all
+  bool rebuild_due = system.kick_drift(opening_kick, h, settings_.predict_dashpot_velocity ? &prediction : nullptr);
   if (!cohesive.empty()) {
     // The cohesive particles move under the JKR forces instead of drifting.
     for (std::size_t c = 0; c < cohesive.size(); ++c) p.position[cohesive[c]] = cohesive_start_[c];

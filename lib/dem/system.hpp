@@ -24,6 +24,12 @@
 
 namespace dem {
 
+// Where System::kick_drift writes the velocities predicted at the step's end (see there).
+struct VelocityPrediction {
+  Vec3* velocity = nullptr;  // indexed by particle
+  double half_step_s = 0.0;  // h/2 of the step
+};
+
 class System {
  public:
   explicit System(const Scene& scene);
@@ -59,8 +65,12 @@ class System {
   // kick_drift fuses the kick, the drift, the rebuild check and the clearing of the forces
   // for the next compute_forces() into one pass over the particles: the step is limited by
   // memory traffic on large beds. Then call finish_drift(), then compute_forces().
+  // With `prediction`, kick_drift also writes, per stepped particle, the velocity predicted at
+  // the end of the step from the same acceleration a = F/m + g:
+  //   prediction->velocity[i] = v(t + h/2) + prediction->half_step_s a
+  // (the multirate scheme's dashpot velocities; integrators/src/multirate.cpp).
   void kick(double h_s);
-  bool kick_drift(double h_kick_s, double h_drift_s);
+  bool kick_drift(double h_kick_s, double h_drift_s, const VelocityPrediction* prediction = nullptr);
   // After the positions moved: reflective walls, then a neighbour rebuild if `rebuild_due`
   // or if a check of all displacements finds one due (pass false after kick_drift only when
   // kick_drift returned false and nothing else moved the particles; pass true to force the

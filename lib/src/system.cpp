@@ -415,13 +415,14 @@ void kick_particles(ParticleArrays& p, const Range& range, double h, const Vec3&
   });
 }
 
-// The fused first half of a step. Returns true when some displacement since the last
+// The fused first half of a step (with, when asked, the velocity predicted at the step's
+// end from the same acceleration: VelocityPrediction). Returns true when some displacement since the last
 // neighbour build exceeds the limit or is not finite. Per particle, on the threads; the
 // largest displacement and the non-finite flag are reductions that do not depend on the
 // order (a maximum, an or).
-template <bool kGravity, class Range>
+template <bool kGravity, bool kPredict, class Range>
 bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, double h_drift, const Vec3& g,
-                          const Vec3* reference, double limit_squared) {
+                          const Vec3* reference, double limit_squared, const VelocityPrediction& prediction) {
   Vec3* x = p.position.data();
   Vec3* v = p.velocity.data();
   Vec3* f = p.force.data();
@@ -435,6 +436,7 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
     if constexpr (kGravity) a += g;
     const Vec3 vi = v[i] + a * h_kick;
     v[i] = vi;
+    if constexpr (kPredict) prediction.velocity[i] = vi + a * prediction.half_step_s;
     x[i] += vi * h_drift;
     f[i] = Vec3{};
     const double d2 = norm_squared(x[i] - reference[i]);
@@ -475,10 +477,14 @@ void kick_range(ParticleArrays& p, const Range& range, double h, const std::opti
 
 template <class Range>
 bool kick_drift_range(ParticleArrays& p, const Range& range, double h_kick, double h_drift,
-                      const std::optional<Vec3>& gravity, const Vec3* reference, double limit) {
+                      const std::optional<Vec3>& gravity, const Vec3* reference, double limit,
+                      const VelocityPrediction* prediction) {
   if (p.rotates()) kick_rotation(p, range, h_kick);
-  return gravity ? kick_drift_particles<true>(p, range, h_kick, h_drift, *gravity, reference, limit)
-                 : kick_drift_particles<false>(p, range, h_kick, h_drift, {}, reference, limit);
+  if (prediction)
+    return gravity ? kick_drift_particles<true, true>(p, range, h_kick, h_drift, *gravity, reference, limit, *prediction)
+                   : kick_drift_particles<false, true>(p, range, h_kick, h_drift, {}, reference, limit, *prediction);
+  return gravity ? kick_drift_particles<true, false>(p, range, h_kick, h_drift, *gravity, reference, limit, {})
+                 : kick_drift_particles<false, false>(p, range, h_kick, h_drift, {}, reference, limit, {});
 }
 
 }  // namespace
@@ -490,13 +496,14 @@ void System::kick(double h_s) {
     kick_range(particles_, AllParticles{particles_.size()}, h_s, gravity_);
 }
 
-bool System::kick_drift(double h_kick_s, double h_drift_s) {
+bool System::kick_drift(double h_kick_s, double h_drift_s, const VelocityPrediction* prediction) {
   const Vec3* reference = neighbors_.reference_positions().data();
   const double limit = neighbors_.rebuild_displacement_squared();
   const bool rebuild_due =
-      restricted_ ? kick_drift_range(particles_, ListedParticles{&active_}, h_kick_s, h_drift_s, gravity_, reference, limit)
+      restricted_ ? kick_drift_range(particles_, ListedParticles{&active_}, h_kick_s, h_drift_s, gravity_, reference,
+                                     limit, prediction)
                   : kick_drift_range(particles_, AllParticles{particles_.size()}, h_kick_s, h_drift_s, gravity_,
-                                     reference, limit);
+                                     reference, limit, prediction);
   forces_cleared_ = true;
   return rebuild_due;
 }
