@@ -561,7 +561,11 @@ TEST_CASE("dem run --threads 2 killed with SIGKILL at random moments resumes to 
     REQUIRE(reference[kind].complete == 1);
   }
   std::mt19937 random(20261215u);
-  int kills = 0, identical = 0, attempts = 0, from_checkpoint = 0;
+  int kills = 0, identical = 0, attempts = 0, from_checkpoint = 0, finished_first = 0;
+  // The kill moments are drawn from the one-thread run's wall time; on a loaded machine the
+  // 2-thread run can be the faster one, so each launch that finishes before its kill
+  // shortens the later moments by a quarter (else the attempts could run out).
+  double moment_scale = 1.0;
   for (int trial = 0; trial < kThreadKillTrials && attempts < 4 * kThreadKillTrials; ++attempts) {
     const std::string kind = kinds[static_cast<std::size_t>(trial) % kinds.size()];
     CAPTURE(kind);
@@ -570,10 +574,14 @@ TEST_CASE("dem run --threads 2 killed with SIGKILL at random moments resumes to 
     // Killed between 30 % and 100 % of the one-thread run's wall time: past the writer's start.
     std::uniform_real_distribution<double> moment(0.3 * wall[kind], wall[kind]);
     Launched l = launch(with_out(scene(kind, "2"), out));
-    std::this_thread::sleep_for(std::chrono::duration<double>(moment(random)));
+    std::this_thread::sleep_for(std::chrono::duration<double>(moment_scale * moment(random)));
     ::kill(l.pid, SIGKILL);
     Finished f = collect(l);
-    if (!f.killed_by(SIGKILL)) continue;  // it had finished: not a kill, try again
+    if (!f.killed_by(SIGKILL)) {  // it had finished: not a kill, try again, earlier
+      ++finished_first;
+      moment_scale *= 0.75;
+      continue;
+    }
     if (!fs::exists(out)) continue;       // killed before the file existed: nothing to resume
     ++kills;
     const FileContent c = read_content(out);
@@ -588,7 +596,8 @@ TEST_CASE("dem run --threads 2 killed with SIGKILL at random moments resumes to 
     ++trial;
   }
   MESSAGE(kills << " SIGKILLs of 2-thread runs (" << from_checkpoint << " files with a checkpoint), " << identical
-                << " resumed on 2 threads identical to the uninterrupted 1-thread run; reference runs "
+                << " resumed on 2 threads identical to the uninterrupted 1-thread run; " << finished_first
+                << " launches finished before their kill; reference runs "
                 << wall["fixed"] << " / " << wall["multirate"] << " / " << wall["hybrid"] << " s");
   CHECK(identical == kThreadKillTrials);
 }
