@@ -4,6 +4,8 @@
 // checks nothing (tests do that). Every case runs in this one process, so ratios between
 // cases are measured under the same machine load.
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -238,12 +240,28 @@ int checksum_cost(const BenchRequest& request) {
   return 0;
 }
 
+// Pins the calling thread to one core (-1: back to the cores it had), for the per-core
+// windows of thread_scaling. Returns false where the system refuses.
+bool pin_to_core(int core, const cpu_set_t& original) {
+  cpu_set_t set = original;
+  if (core >= 0) {
+    CPU_ZERO(&set);
+    CPU_SET(core, &set);
+  }
+  return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
+}
+
 // `dem bench --threads A,B,...`: the paper scene (and the 64^3 bed) at each thread count,
 // one System per scene and count, every one from the initial lattice. Results do not depend
 // on the thread count, so the systems of one scene follow the same trajectory bit for bit
 // and every window does the same work at every count (checked at the end). The windows
 // interleave: for each window, each scene, each count (ascending in even windows,
 // descending in odd ones, so that a drift of the load cancels).
+// The cores of a shared machine need not be equal (another tenant's work on the same
+// physical core slows one of them), and then no thread count reaches its count times one
+// thread's speed. So each window also runs one thread pinned to each core in turn (systems
+// of their own, from the same lattice), and the ceiling of T threads is printed beside the
+// ratio: the sum of the T fastest cores' one-thread speeds over the one-thread run's.
 int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene& large) {
   const std::vector<int>& counts = request.threads;
   struct Scaled {
@@ -262,6 +280,18 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
   };
   add("paper scene (JKR agglomerate)", paper);
   if (request.large_bed) add("64 x 64 x 64 bed (JKR agglomerate)", large);
+  cpu_set_t original_cores;
+  CPU_ZERO(&original_cores);
+  const bool can_pin = pthread_getaffinity_np(pthread_self(), sizeof original_cores, &original_cores) == 0;
+  std::vector<int> cores;  // the cores this process may run on
+  for (int c = 0; c < CPU_SETSIZE && can_pin; ++c)
+    if (CPU_ISSET(c, &original_cores)) cores.push_back(c);
+  set_thread_count(1);
+  std::vector<std::vector<std::unique_ptr<Case>>> pinned(scenes.size());  // [scene][core]
+  for (std::size_t k = 0; k < scenes.size(); ++k)
+    for (const int core : cores)
+      pinned[k].push_back(std::make_unique<Case>(fmt::format("{}, 1 thread on core {}", scenes[k].scene_name, core),
+                                                 k == 0 ? paper : large, request.dt_s));
   std::printf("grain: %zu items\n", parallel_min_items());
   std::printf("threads: ");
   for (std::size_t c = 0; c < counts.size(); ++c) std::printf("%s%d", c ? ", " : "", counts[c]);
@@ -274,6 +304,11 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
         s.at[c]->window(request.steps_per_window);
       }
     }
+    set_thread_count(1);
+    for (std::size_t k = 0; k < scenes.size(); ++k)
+      for (std::size_t c = 0; c < cores.size(); ++c)
+        if (pin_to_core(cores[c], original_cores)) pinned[k][c]->window(request.steps_per_window);
+    pin_to_core(-1, original_cores);
   }
   std::printf("%-48s %7s %11s %11s %11s %6s %8s\n", "case", "N", "p-steps/s", "min", "max", "steps", "rebuilds");
   for (const Scaled& s : scenes) {
@@ -285,10 +320,27 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   static_cast<unsigned long long>(r.rebuilds));
     }
   }
+  for (const auto& per_core : pinned)
+    for (const auto& c : per_core) {
+      if (c->rates.empty()) continue;  // the system refused the pinning
+      const CaseResult r = c->result(request.dt_s);
+      std::printf("%-48s %7zu %11.3g %11.3g %11.3g %6llu %8llu\n", r.name.c_str(), r.particles,
+                  r.particle_steps_per_s, *std::min_element(c->rates.begin(), c->rates.end()),
+                  *std::max_element(c->rates.begin(), c->rates.end()), static_cast<unsigned long long>(r.steps),
+                  static_cast<unsigned long long>(r.rebuilds));
+    }
   std::printf("p-steps/s: median over the windows\n");
   bool all_same = true;
-  for (const Scaled& s : scenes) {
+  for (std::size_t k = 0; k < scenes.size(); ++k) {
+    const Scaled& s = scenes[k];
     const Case& base = *s.at[0];
+    std::vector<double> core_speeds;  // median one-thread speed per core, fastest first
+    for (const auto& c : pinned[k])
+      if (!c->rates.empty()) core_speeds.push_back(median(c->rates));
+    std::sort(core_speeds.rbegin(), core_speeds.rend());
+    if (core_speeds.size() > 1)
+      std::printf("cores, %s: one thread pinned to each runs at %.3f to %.3f of the fastest core's speed\n",
+                  s.scene_name.c_str(), core_speeds.back() / core_speeds.front(), 1.0);
     for (std::size_t c = 1; c < counts.size(); ++c) {
       const Case& other = *s.at[c];
       // The ratio in each window (the two counts' windows ran back to back), and of the medians.
@@ -299,6 +351,13 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   s.scene_name.c_str(), counts[c], counts[0], median(ratios),
                   *std::min_element(ratios.begin(), ratios.end()), *std::max_element(ratios.begin(), ratios.end()),
                   median(other.rates) / median(base.rates));
+      if (counts[0] == 1 && static_cast<std::size_t>(counts[c]) <= core_speeds.size()) {
+        double fastest_sum = 0.0;
+        for (int q = 0; q < counts[c]; ++q) fastest_sum += core_speeds[static_cast<std::size_t>(q)];
+        std::printf("  ceiling on these cores: %.3f (the %d fastest cores' one-thread speeds over the %d-thread run's, "
+                    "medians)\n",
+                    fastest_sum / median(base.rates), counts[c], counts[0]);
+      }
       const ParticleArrays& a = base.system->particles();
       const ParticleArrays& b = other.system->particles();
       const bool same = a.position == b.position && a.velocity == b.velocity && a.force == b.force &&
