@@ -8,7 +8,8 @@
 //     rupture time, dissipated energy and bed COM at the end, against the finest fixed run.
 // Ladders: fixed dt = t_c/25 ... t_c/3200; multirate and hybrid at tolerance 1e-2 ... 1e-7
 // (macro step t_c/50), and multirate at macro steps t_c/50, t_c/60, t_c/100 ... t_c/800 (tolerance 1e-8),
-// with the observed order of the first-rupture time in the macro step.
+// with the observed order of the first-rupture time in the macro step; and multirate at
+// t_c/55, t_c/60, t_c/70 at the default tolerance 1e-6.
 // (c) A granular gas over the vibrating wall (data/scenes/granular_gas.toml): COM and
 //     granular temperature against a fixed run at t_c/400, for fixed, multirate and hybrid.
 // Writes docs/work_precision.md, docs/work_precision.csv and (through
@@ -63,6 +64,10 @@ std::vector<Setting> ladder(bool quick) {
     if (quick && k > 400) break;
     s.push_back({"multirate", fmt::format("t_c/{} tol 1e-8", k), kContactTime / k, 1e-8});
   }
+  // Macro steps near the finest fixed run's accuracy at the default tolerance (1e-6): the
+  // first-rupture error does not depend on the tolerance (the bed's linear contacts set it),
+  // the cost does (the JKR sub-steps), so these find what a user would run.
+  for (int k : {55, 60, 70}) s.push_back({"multirate", fmt::format("t_c/{} tol 1e-6", k), kContactTime / k, 1e-6});
   return s;
 }
 
@@ -499,7 +504,9 @@ int study_command(const StudyRequest& request) {
           "doubles the time). Each adaptive setting controls one error: the tolerance the JKR sub-steps (problem "
           "set (a)), the macro step the bed's linear contacts (bed (b)).\n\n"
           "| ladder | error | first -> last | wall s, first -> last | slope |\n| --- | --- | --- | --- | --- |\n";
-    auto is_macro = [](const Setting& st) { return st.integrator == "multirate" && st.dt_s > 0.0; };
+    auto is_macro = [](const Setting& st) {
+      return st.integrator == "multirate" && st.dt_s > 0.0 && st.tolerance == 1e-8;
+    };
     auto is_default_multirate = [](const Setting& st) {
       return st.integrator == "multirate" && st.dt_s == 0.0 && st.tolerance == 1e-6;
     };
