@@ -21,6 +21,7 @@
 #include "dem/parallel/threads.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "random_beds.hpp"
 #include "scene_builders.hpp"
 
 using namespace dem;
@@ -43,7 +44,6 @@ struct ThreadCountGuard {
 };
 
 // Uniform in [0, 1) from 53 bits of the engine's output (portable, unlike the distributions).
-double unit_draw(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // A pair as an unordered key: (smaller index, larger index, image of the larger one's copy
 // seen from the smaller one). A listed (i, j, image) with i > j is (j, i, 8 - image): the
@@ -173,10 +173,9 @@ void check_rebuild_checks(const ParticleArrays& particles, const NeighborSearchC
 // The random bed: a box 12 d x 10 d; 1800 particles in a dense layer 8 d deep, 400 in a
 // dilute gas up to 60 d, one at 2000 d (its slab exceeds the z cap: the last layer absorbs
 // the rest), and every 97th particle moved a box length or more outside in x or y; diameters
-// 0.8-1.2 d (the reaches below are the largest pair's). Three materials and four pair
-// classes of different ranges (the cohesive pair's longer, as JKR's); materials 1 and 2 and
-// two particles of material 2 do not interact (class -1). Built as arrays, not through
-// System, whose checks refuse the random overlaps; the neighbour search is what is tested.
+// 0.8-1.2 d; three materials and four pair classes (three_material_config, random_beds.hpp).
+// Built as arrays, not through System, whose checks refuse the random overlaps; the
+// neighbour search is what is tested.
 struct RandomBed {
   ParticleArrays particles;
   NeighborSearchConfig config;
@@ -184,21 +183,13 @@ struct RandomBed {
 
 RandomBed random_polydisperse_bed() {
   RandomBed bed;
-  NeighborSearchConfig& c = bed.config;
-  c.x_length_m = 12.0 * kDiameter;
-  c.y_length_m = 10.0 * kDiameter;
-  c.skin_m = 0.1 * kDiameter;
-  c.material_count = 3;
-  c.class_of_materials = {0, 1, 3,    // material 0 with 0, 1, 2
-                          1, 2, -1,   // material 1 with 0, 1, 2
-                          3, -1, -1};  // material 2 with 0, 1, 2
-  c.class_range_m = {1.2 * kDiameter, 1.2 * kDiameter, 1.3 * kDiameter, 1.2 * kDiameter};
+  bed.config = three_material_config(12.0 * kDiameter, 10.0 * kDiameter, 0.1 * kDiameter);
+  const NeighborSearchConfig& c = bed.config;
   ParticleArrays& p = bed.particles;
   std::mt19937_64 rng(2026);
   auto add = [&](double z_low, double z_high) {
     p.id.push_back(static_cast<ParticleId>(p.size()));
-    const std::uint64_t kind = rng() % 12;
-    p.material.push_back(kind < 9 ? 0u : kind < 11 ? 1u : 2u);
+    p.material.push_back(random_material(rng));
     p.position.push_back({unit_draw(rng) * c.x_length_m, unit_draw(rng) * c.y_length_m,
                           z_low + unit_draw(rng) * (z_high - z_low)});
     p.velocity.push_back({});

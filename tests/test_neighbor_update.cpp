@@ -22,6 +22,7 @@
 
 #include "dem/neighbor/neighbor_search.hpp"
 #include "dem/neighbor/neighbor_update.hpp"
+#include "random_beds.hpp"
 #include "scene_builders.hpp"
 
 using namespace dem;
@@ -29,7 +30,6 @@ using namespace dem::test;
 
 namespace {
 
-double unit_draw(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 using PairKey = std::tuple<std::size_t, std::uint32_t, std::uint32_t, unsigned>;  // class, a < b, image of b
 
@@ -80,19 +80,13 @@ struct Bed {
 // 37th starts outside the box in x or y (wrapped when it is re-binned).
 Bed random_bed() {
   Bed bed;
-  NeighborSearchConfig& c = bed.config;
-  c.x_length_m = 8.0 * kDiameter;
-  c.y_length_m = 7.0 * kDiameter;
-  c.skin_m = 0.2 * kDiameter;
-  c.material_count = 3;
-  c.class_of_materials = {0, 1, 3, 1, 2, -1, 3, -1, -1};
-  c.class_range_m = {1.2 * kDiameter, 1.2 * kDiameter, 1.3 * kDiameter, 1.2 * kDiameter};
+  bed.config = three_material_config(8.0 * kDiameter, 7.0 * kDiameter, 0.2 * kDiameter);
+  const NeighborSearchConfig& c = bed.config;
   ParticleArrays& p = bed.particles;
   std::mt19937_64 rng(11);
   for (std::uint32_t k = 0; k < 600; ++k) {
     p.id.push_back(static_cast<ParticleId>(k));
-    const std::uint64_t kind = rng() % 12;
-    p.material.push_back(kind < 9 ? 0u : kind < 11 ? 1u : 2u);
+    p.material.push_back(random_material(rng));
     Vec3 x{unit_draw(rng) * c.x_length_m, unit_draw(rng) * c.y_length_m, unit_draw(rng) * 12.0 * kDiameter};
     if (k % 37 == 0) x.x += (k % 2 == 0 ? -1.0 : 1.0) * c.x_length_m;
     p.position.push_back(x);

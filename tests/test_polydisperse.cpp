@@ -20,6 +20,7 @@
 #include "dem/numerical_error.hpp"
 #include "dem/system.hpp"
 #include "integrator_kinds.hpp"
+#include "random_beds.hpp"
 #include "scene_builders.hpp"
 
 using namespace dem;
@@ -28,7 +29,6 @@ using namespace dem::test;
 namespace {
 
 // Uniform in [0, 1) from 53 bits of the engine's output (portable, unlike the distributions).
-double unit_draw(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // A diameter uniform in [0.8 d, 1.2 d].
 double polydisperse_diameter(std::mt19937_64& rng) { return kDiameter * (0.8 + 0.4 * unit_draw(rng)); }
