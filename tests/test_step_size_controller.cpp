@@ -51,18 +51,3 @@ TEST_CASE("steps stay within the floor and the ceiling") {
   CHECK(c.at_floor(1e-12));
   CHECK_FALSE(c.at_floor(2e-12));
 }
-
-TEST_CASE("a step cut short by an interval's end keeps the plan unless its error asks for less") {
-  StepSizeController c({2.0, 0.9, 0.2, 4.0, 1e-15, 1.0});
-  const double h_star = 3.7e-8;  // err(h) = (h / h_star)^3 meets the tolerance at h_star
-  const auto err = [&](double h) { return std::pow(h / h_star, 3.0); };
-  // Cut to 1e-3 of a plan of 0.5 h_star: the growth limit would restart from 4x the cut
-  // step; the error allows 0.9 h_star, so the plan stands.
-  const double planned = 0.5 * h_star, cut = 1e-3 * planned;
-  CHECK(c.propose(cut, err(cut)) == doctest::Approx(4.0 * cut).epsilon(1e-12));
-  CHECK(c.propose_after_cut(cut, err(cut), planned) == planned);
-  CHECK(c.propose_after_cut(cut, 0.0, planned) == planned);
-  // A plan of 2 h_star cut to 0.5 h_star: the error says 0.9 h_star (the elementary
-  // controller's fixed point), less than the plan.
-  CHECK(c.propose_after_cut(0.5 * h_star, err(0.5 * h_star), 2.0 * h_star) == doctest::Approx(0.9 * h_star).epsilon(1e-12));
-}

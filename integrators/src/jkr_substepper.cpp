@@ -184,7 +184,7 @@ double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vect
     jerk_bound_[p.slot_i] += k_v * inverse_mass_[p.slot_i];
     jerk_bound_[p.slot_j] += k_v * inverse_mass_[p.slot_j];
   }
-  const double jerk = *std::max_element(jerk_bound_.begin(), jerk_bound_.end());
+  const double jerk = jerk_bound_.empty() ? 0.0 : *std::max_element(jerk_bound_.begin(), jerk_bound_.end());
   if (jerk > 0.0) step = std::min(step, kLocalErrorFraction * std::cbrt(6.0 * settings_.tolerance * jkr_range_m_ / jerk));
   return std::clamp(step, settings_.min_step_s, settings_.max_step_s);
 }

@@ -36,15 +36,6 @@ class StepSizeController {
     factor = std::clamp(factor, settings_.shrink_limit, settings_.growth_limit);
     return std::clamp(h * factor, settings_.min_step_s, settings_.max_step_s);
   }
-  // The next step after an accepted step cut short of the planned step by something other
-  // than the error (the end of an interval): as far as its error allows, but not past the
-  // plan. The growth limit would tie the next step to the cut one's length (a step cut to
-  // 1e-3 of the plan would restart from 4e-3 of it); the plan was proposed from a full step.
-  double propose_after_cut(double h, double error_norm, double planned) const {
-    const double factor = std::max(settings_.safety * std::pow(error_norm, -1.0 / (settings_.order + 1.0)),
-                             settings_.shrink_limit);  // error 0: pow is inf, the plan stands
-    return std::clamp(std::min(h * factor, planned), settings_.min_step_s, settings_.max_step_s);
-  }
   // A step at the floor that still fails the tolerance cannot be rescued.
   bool at_floor(double h) const { return h <= settings_.min_step_s; }
 
