@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <random>
 #include <vector>
 
 #include "dem/analysis/breakage_rate.hpp"
@@ -100,7 +101,11 @@ struct OscillationRun {
   analysis::LineFit fit;  // of the block means (below)
 };
 
-OscillationRun undamped_pair(int oscillations, std::optional<double> max_dt) {
+// With `landing_seed`, the run advances to random sample times instead of by whole macro
+// steps: every sample cuts a macro step short (the rest is taken next, Multirate::note_landing),
+// so the intervals, and the equal sub-steps they are divided into, vary in length.
+OscillationRun undamped_pair(int oscillations, std::optional<double> max_dt,
+                             std::optional<std::uint64_t> landing_seed = std::nullopt) {
   Scene scene = empty_box();
   add_cohesion(scene, JkrDamping::none);
   const HertzJkr law(*pair_model(scene, 1, 1).jkr);
@@ -131,8 +136,15 @@ OscillationRun undamped_pair(int oscillations, std::optional<double> max_dt) {
   double previous_speed = closing_speed(sys);
   bool bonded = true;
   const auto started = std::chrono::steady_clock::now();
+  std::mt19937_64 landing(landing_seed.value_or(0));
   for (std::uint64_t steps = 0; steps < 10'000'000 && reversals < 2 * oscillations && bonded; ++steps) {
-    integrator->step(sys);
+    if (landing_seed) {
+      // Samples 0.1 to 2.1 default macro steps apart (100 dt), at no multiple of anything.
+      const double gap = (0.1 + 2.0 * static_cast<double>(landing() >> 11) * 0x1.0p-53) * 100.0 * paper_step();
+      integrator->advance_to(sys, sys.time() + gap, 1000);
+    } else {
+      integrator->step(sys);
+    }
     const double speed = closing_speed(sys);
     if ((speed > 0.0) != (previous_speed > 0.0) && previous_speed != 0.0) ++reversals;
     previous_speed = speed;
@@ -217,4 +229,17 @@ TEST_CASE("reversible JKR sub-step: the same pair at a macro step of 1e-6 s") {
   CHECK(run.worst < 1e-3);  // the bound
   CHECK(std::abs(run.fit.slope) * run.t_end < 2.0 * run.fit.slope_stderr * run.t_end + run.roundoff_w);  // as above
   CHECK(run.rejected == 0.0);
+}
+
+TEST_CASE("reversible JKR sub-step: the same pair advanced to random sample times (macro steps cut short)") {
+  // Each interval's sub-steps are equal, but the intervals differ (a sample cuts one short,
+  // the rest is taken next), so the sub-step changes between intervals: the step sequence is
+  // no longer symmetric, and the energy does trend. Measured: a drift of 1.9e-5 +- 0.3e-5 W
+  // over the run (12 standard errors; 190 times the fixed-grid case's), the error's maximum
+  // 4.5e-5 W. What holds here is the bound, on the error and on the drift alike; the
+  // local controller this replaced drifted by -7.9e-2 W over the same 1000 oscillations, so
+  // the drift bound is a real test (docs/performance.md, "Reversible JKR sub-step").
+  const OscillationRun run = undamped_pair(kOscillations, std::nullopt, 20261215u);
+  CHECK(run.worst < 1e-3);
+  CHECK(std::abs(run.fit.slope) * run.t_end < 1e-3);
 }
