@@ -694,6 +694,13 @@ std::vector<BondingPairTerm*> System::fast_group() const {
 }
 
 void System::check_speeds() const {
+  // A count over the particles on the threads (blocked_sum); only when some speed is beyond
+  // the bound, the first such particle by a serial scan, so that the message names the same
+  // particle on any number of threads.
+  const std::size_t too_fast = blocked_sum<std::size_t>(particles_.size(), [&](std::size_t i) -> std::size_t {
+    return !(norm(particles_.velocity[i]) <= speed_limit_m_per_s_);  // the scan's own test
+  });
+  if (too_fast == 0) return;
   for (std::size_t i = 0; i < particles_.size(); ++i) {
     const double speed = norm(particles_.velocity[i]);
     if (!(speed <= speed_limit_m_per_s_)) {

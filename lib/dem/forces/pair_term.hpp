@@ -225,39 +225,43 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     accumulate_pairs<false>(particles, images, time_s, watch, dt);
   }
 
+  // The two per-sample sums below go over the list's rows as blocked sums
+  // (dem/parallel/parallel_for.hpp): on the threads for a large list, the same bits on any
+  // number of threads.
   double potential_energy(const ParticleArrays& particles, const PeriodicImages& images) const override {
-    double energy = 0.0;
     auto state_of = [&](std::uint32_t k) -> const NormalHistory& {
       if constexpr (kNormalHistory) return normal_histories_[k]; else { (void)k; return no_history_; }
     };
-    if (uniform_sizes_) {
-      const double cd = law_.normal.contact_distance();
-      for_each_pair_in_reach(law_.normal, *list_, state_of, particles, images,
-                             [&](std::uint32_t k, std::uint32_t, std::uint32_t, const Vec3&, double r2) {
-        energy += law_.normal.potential_energy(cd - std::sqrt(r2), state_of(k));
-      });
-    } else {
-      for_each_listed_pair(*list_, particles.position.data(), images, [&](const ListedPair& p) {
-        const Normal law = law_.normal.rescaled(scales_of(p.i, p.j, particles));
+    return blocked_sum<double>(list_->row_count(), [&](std::size_t row) {
+      double energy = 0.0;
+      for_each_listed_pair_in_rows(*list_, row, row + 1, particles.position.data(), images, [&](const ListedPair& p) {
         const double r2 = norm_squared(p.d);
-        if (r2 < law.reach_squared(state_of(p.k)))
-          energy += law.potential_energy(law.contact_distance() - std::sqrt(r2), state_of(p.k));
+        if (uniform_sizes_) {
+          if (r2 < law_.normal.reach_squared(state_of(p.k)))
+            energy += law_.normal.potential_energy(law_.normal.contact_distance() - std::sqrt(r2), state_of(p.k));
+        } else {
+          const Normal law = law_.normal.rescaled(scales_of(p.i, p.j, particles));
+          if (r2 < law.reach_squared(state_of(p.k)))
+            energy += law.potential_energy(law.contact_distance() - std::sqrt(r2), state_of(p.k));
+        }
       });
-    }
-    return energy;
+      return energy;
+    });
   }
 
   std::size_t count_contacts(const ParticleArrays& particles, const PeriodicImages& images) const override {
-    std::size_t contacts = 0;
-    for_each_listed_pair(*list_, particles.position.data(), images, [&](const ListedPair& p) {
-      const double cd = uniform_sizes_ ? law_.normal.contact_distance()
-                                       : particles.radius[p.i] + particles.radius[p.j];
-      const double r2 = norm_squared(p.d);
-      bool bonded = false;
-      if constexpr (Law::kBonding) bonded = normal_histories_[p.k].bonded;
-      if (r2 < cd * cd || bonded) ++contacts;
+    return blocked_sum<std::size_t>(list_->row_count(), [&](std::size_t row) {
+      std::size_t contacts = 0;
+      for_each_listed_pair_in_rows(*list_, row, row + 1, particles.position.data(), images, [&](const ListedPair& p) {
+        const double cd = uniform_sizes_ ? law_.normal.contact_distance()
+                                         : particles.radius[p.i] + particles.radius[p.j];
+        const double r2 = norm_squared(p.d);
+        bool bonded = false;
+        if constexpr (Law::kBonding) bonded = normal_histories_[p.k].bonded;
+        if (r2 < cd * cd || bonded) ++contacts;
+      });
+      return contacts;
     });
-    return contacts;
   }
 
   void save_history(StateRecord& record, const std::string& prefix, const ParticleArrays& particles) const override {

@@ -8,6 +8,7 @@
 // (high 4 bits, see PeriodicImages): the pair vector is r_i - (r_j + image_shift).
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "dem/vec3.hpp"
@@ -62,12 +63,12 @@ struct ListedPair {
   Vec3 d;            // r_i - (r_j + image shift)
 };
 
-// Visits every pair of a list: the one traversal of a pair list; the force loops, the
-// integrators' pair scans and the restricted lists all build on it.
+// Visits every pair of rows [first_row, last_row) of a list: the one traversal of a pair
+// list; the force loops, the integrators' pair scans and the restricted lists all build on it.
 template <class Body>
-inline void for_each_listed_pair(const PairList& list, const Vec3* position, const PeriodicImages& images, Body&& body) {
-  const std::size_t rows = list.row_count();
-  for (std::size_t r = 0; r < rows; ++r) {
+inline void for_each_listed_pair_in_rows(const PairList& list, std::size_t first_row, std::size_t last_row,
+                                         const Vec3* position, const PeriodicImages& images, Body&& body) {
+  for (std::size_t r = first_row; r < last_row; ++r) {
     const std::uint32_t i = list.row_particle[r];
     const Vec3 xi = position[i];
     const std::uint32_t end = list.row_begin[r + 1];
@@ -78,6 +79,12 @@ inline void for_each_listed_pair(const PairList& list, const Vec3* position, con
       body(ListedPair{k, i, j, image, xi - (position[j] + images.shift[image])});
     }
   }
+}
+
+// Visits every pair of a list.
+template <class Body>
+inline void for_each_listed_pair(const PairList& list, const Vec3* position, const PeriodicImages& images, Body&& body) {
+  for_each_listed_pair_in_rows(list, 0, list.row_count(), position, images, std::forward<Body>(body));
 }
 
 }  // namespace dem
