@@ -40,6 +40,12 @@ dem_add_test(test_threads test_main.cpp test_threads.cpp)
 if(DEM_SANITIZE)
   target_compile_definitions(test_threads PRIVATE DEM_TEST_SHORT)  # shorter runs under the sanitizers
 endif()
+# Particle ordering at rebuilds (issue 11): the physics and the files unchanged, in id order.
+dem_add_test(test_particle_order test_main.cpp test_particle_order.cpp)
+target_link_libraries(test_particle_order PRIVATE HDF5::HDF5)  # reads the files back (run_file_content.hpp)
+if(DEM_SANITIZE)
+  target_compile_definitions(test_particle_order PRIVATE DEM_TEST_SHORT)  # shorter runs under the sanitizers
+endif()
 dem_add_test(test_scene test_main.cpp test_scene.cpp)
 dem_add_test(test_run_writer test_main.cpp test_run_writer.cpp)
 dem_add_test(test_breakage_rate test_main.cpp test_breakage_rate.cpp)

@@ -108,6 +108,18 @@ void DashpotOnsets::begin_step(const System& system) {
   }
 }
 
+void DashpotOnsets::permute(const ParticleOrder& order) {
+  if (cohesive_.size() == order.size()) order.permute(cohesive_);
+  order.remap(flagged_);
+  for (PickedPair& pair : picked_) {
+    pair.i = order.new_index(pair.i);
+    pair.j = order.new_index(pair.j);
+  }
+  if (start_position_.size() == order.size()) order.permute(start_position_);
+  if (has_start_.size() == order.size()) order.permute(has_start_);
+  order.remap(started_);
+}
+
 std::uint64_t DashpotOnsets::correct(const System& system, double t0, double h, const std::vector<Vec3>& end_velocity,
                                      std::vector<Vec3>& velocity) {
   if (!any_damped_) return 0;

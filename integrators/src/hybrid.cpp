@@ -23,6 +23,14 @@ double Hybrid::saved_fraction() const {
   return total > 0.0 ? static_cast<double>(hybrid_stats_.free_particle_steps) / total : 0.0;
 }
 
+void Hybrid::particles_reordered(const ParticleOrder& order) {
+  Multirate::particles_reordered(order);
+  if (free_.size() == order.size()) order.permute(free_);
+  if (was_free_.size() == order.size()) order.permute(was_free_);
+  order.remap(active_);
+  order.remap(free_list_);
+}
+
 std::vector<std::pair<std::string, double>> Hybrid::report() const {
   auto r = Multirate::report();
   r.insert(r.end(), {{"event_driven_intervals", static_cast<double>(hybrid_stats_.intervals)},

@@ -53,6 +53,11 @@ double JkrSubstepper::normal_velocity(const ActivePair& p, const std::vector<Vec
   return dot(v[p.slot_i] - v[p.slot_j], d * (1.0 / norm(d)));
 }
 
+void JkrSubstepper::permute(const ParticleOrder& order) {
+  if (slot_of_.size() == order.size()) order.permute(slot_of_);
+  order.remap(moved_);
+}
+
 void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
   const ParticleArrays& particles = system.particles();
   for (const std::uint32_t i : moved_) slot_of_[i] = -1;

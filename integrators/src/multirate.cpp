@@ -10,10 +10,21 @@
 namespace dem {
 
 Multirate::Multirate(System& system, MultirateSettings settings)
-    : settings_(settings), substepper_(settings.substeps), onsets_(system) {
+    : system_(&system), settings_(settings), substepper_(settings.substeps), onsets_(system) {
+  system.add_order_listener(this);
   onsets_enabled_ = settings_.locate_dashpot_events && onsets_.any_damped();
   system.compute_forces(ForceGroup::slow);
   next_step_s_ = choose_macro_step(system);
+}
+
+Multirate::~Multirate() { system_->remove_order_listener(this); }
+
+void Multirate::particles_reordered(const ParticleOrder& order) {
+  if (predicted_velocity_.size() == order.size()) order.permute(predicted_velocity_);
+  for (KeptStart& kept : kept_start_) kept.i = order.new_index(kept.i);
+  onsets_.permute(order);
+  substepper_.permute(order);
+  // cohesive_start_ is by slot of System::cohesive_particles(), whose order is kept.
 }
 
 double Multirate::choose_macro_step(const System& system) const {

@@ -18,6 +18,7 @@
 #include "dem/graph/bond_network.hpp"
 #include "dem/neighbor/neighbor_search.hpp"
 #include "dem/neighbor/neighbor_update.hpp"
+#include "dem/particle_order.hpp"
 #include "dem/particles.hpp"
 #include "dem/scene/scene.hpp"
 #include "dem/state_record.hpp"
@@ -147,6 +148,19 @@ class System {
 
   std::uint64_t force_evaluations() const { return force_evaluations_; }
 
+  // Particle order (neighbor.reorder, dem/particle_order.hpp). With "cells", the neighbour
+  // rebuilds number 0, K, 2K, ... (K = neighbor.reorder_every; the number is the build count,
+  // which checkpoints keep) first permute the particle arrays into the order of the cells the
+  // build bins into, then build the lists in that order. Everything the System keys by index
+  // follows (the arrays, the cohesive particles, the wall's histories; the lists, the pair
+  // terms' states and the wall candidates are made anew by the build, the histories found by
+  // particle id); the listeners are told, so that an integrator's per-particle state follows
+  // too, also in the middle of a step. Indices into particles() are valid until the next
+  // neighbour rebuild; ids (particles().id) are for ever.
+  void add_order_listener(ParticleOrderListener* listener);
+  void remove_order_listener(ParticleOrderListener* listener);
+  std::uint64_t reorders() const { return reorders_; }  // permutations applied so far, this process
+
   // Energy bookkeeping. Mechanical energy: kinetic + m g z + elastic energy of the linear
   // contacts, the wall and the bonded JKR pairs (measured from touch). Wall work: the work
   // the moving wall has done on the particles since t = 0, integrated by the trapezoid rule
@@ -173,6 +187,11 @@ class System {
  private:
   void record_initial_bonds(const Scene& scene);
   void rebuild_neighbors();
+  // neighbor.reorder = "cells" and the coming build is the K-th since the last reordering.
+  bool reorder_due() const;
+  // Applies `order` to everything keyed by engine index, then tells the listeners. The caller
+  // rebuilds the neighbour lists next (they still hold the old indices).
+  void reorder_particles(const ParticleOrder& order);
   [[noreturn]] void report_overlap(std::uint32_t i, std::uint32_t j, double overlap, double contact_distance) const;
 
   Scene scene_;
@@ -203,6 +222,8 @@ class System {
   bool rebuild_pending_ = false;
   std::vector<std::uint32_t> active_;
   std::vector<PairList> restricted_lists_;  // filtered copies of pair_lists_ while restricted
+  std::vector<ParticleOrderListener*> order_listeners_;
+  std::uint64_t reorders_ = 0;
 };
 
 }  // namespace dem

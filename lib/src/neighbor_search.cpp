@@ -322,12 +322,11 @@ void NeighborSearch::join_ranges(std::vector<PairList>& lists, int ranges) {
   }
 }
 
-void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lists) {
+NeighborSearch::Grid NeighborSearch::wrap_and_grid(ParticleArrays& particles, int threads) const {
   const std::size_t n = particles.size();
   if (n > kMaxParticles) throw std::length_error("neighbour search: too many particles");
   const double lx = config_.x_length_m;
   const double ly = config_.y_length_m;
-  const int threads = threads_for(n);
 
   // Wrap x, y and find the z slab the particles occupy: per block, the block's extremes with
   // a serial pass's comparisons (block 0 starts from its first particle, the others from
@@ -368,6 +367,23 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
   grid.y_size = ly / grid.ny;
   grid.z_size = cell_min_size_m_;
   grid.z_min = z_min;
+  return grid;
+}
+
+const std::vector<std::uint32_t>& NeighborSearch::cell_order(ParticleArrays& particles) {
+  const int threads = threads_for(particles.size());
+  const Grid grid = wrap_and_grid(particles, threads);
+  if (threads == 1)
+    bin_serial(particles, grid);
+  else
+    bin_parallel(particles, grid, threads);
+  return cell_particle_;
+}
+
+void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lists) {
+  const std::size_t n = particles.size();
+  const int threads = threads_for(n);
+  const Grid grid = wrap_and_grid(particles, threads);
   const std::size_t cells = grid.cells();
 
   if (threads == 1)

@@ -309,8 +309,12 @@ void System::rebuild_neighbors() {
       }
     }
   }
-  for (const auto& term : pair_terms_) term->stash_history(particles_);
-  if (incremental_)
+  for (const auto& term : pair_terms_) term->stash_history(particles_);  // by particle id
+  const bool reorder = reorder_due();
+  if (reorder) reorder_particles(ParticleOrder::from_old_of_new(neighbors_.cell_order(particles_)));
+  if (incremental_ && reorder)
+    incremental_->rebuild_all(particles_, neighbors_, pair_lists_);  // all indices changed
+  else if (incremental_)
     incremental_->update(particles_, neighbors_, pair_lists_);
   else
     neighbors_.build(particles_, pair_lists_);
@@ -319,11 +323,44 @@ void System::rebuild_neighbors() {
   if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
 }
 
+bool System::reorder_due() const {
+  return scene_.reorder == Scene::ParticleReorder::cells && neighbors_.build_count() % scene_.reorder_every == 0;
+}
+
+void System::reorder_particles(const ParticleOrder& order) {
+  ParticleArrays& p = particles_;
+  order.permute(p.id);
+  order.permute(p.material);
+  order.permute(p.position);
+  order.permute(p.velocity);
+  order.permute(p.force);
+  order.permute(p.inverse_mass);
+  order.permute(p.radius);
+  order.permute(p.angular_velocity);  // (empty without rotation: stays empty)
+  order.permute(p.torque);
+  order.permute(p.inverse_moment_of_inertia);
+  // In id order before and after: remapped in place, the list keeps its order.
+  order.remap(cohesive_particles_);
+  if (bottom_wall_) bottom_wall_->permute(order);
+  active_.clear();  // (restricted mode only, and restrict_to sets it)
+  for (ParticleOrderListener* listener : order_listeners_) listener->particles_reordered(order);
+  ++reorders_;
+}
+
+void System::add_order_listener(ParticleOrderListener* listener) { order_listeners_.push_back(listener); }
+
+void System::remove_order_listener(ParticleOrderListener* listener) {
+  order_listeners_.erase(std::remove(order_listeners_.begin(), order_listeners_.end(), listener),
+                         order_listeners_.end());
+}
+
 void System::use_incremental_neighbor_updates() {
   if (restricted_) throw std::logic_error("System::use_incremental_neighbor_updates: restricted mode");
   if (incremental_) return;
   incremental_ = std::make_unique<NeighborUpdate>(neighbors_.config());
   for (const auto& term : pair_terms_) term->stash_history(particles_);
+  // A full build like any other: it reorders when one is due (neighbor.reorder_every).
+  if (reorder_due()) reorder_particles(ParticleOrder::from_old_of_new(neighbors_.cell_order(particles_)));
   incremental_->rebuild_all(particles_, neighbors_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
   if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
@@ -603,8 +640,20 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   const auto& reference = r.get<std::vector<Vec3>>("reference_position");
   if (id.size() != n || position.size() != n || velocity.size() != n || force.size() != n || reference.size() != n)
     fail(fmt::format("it holds {} particles, the scene {}", position.size(), n));
-  for (std::size_t i = 0; i < n; ++i)
-    if (id[i] != particles_.id[i]) fail("particle order");
+  // The engine order of the checkpoint (neighbor.reorder may have permuted it): adopted here,
+  // so that the state below, in that order, continues the saved run bit for bit.
+  if (!std::equal(id.begin(), id.end(), particles_.id.begin())) {
+    std::vector<std::uint32_t> index_of(n, std::numeric_limits<std::uint32_t>::max());
+    for (std::size_t i = 0; i < n; ++i) index_of[particles_.id[i]] = static_cast<std::uint32_t>(i);
+    std::vector<std::uint32_t> old_of_new(n);
+    std::vector<std::uint8_t> seen(n, 0);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (id[k] >= n || seen[id[k]]) fail("particle order (the ids are not a permutation of the scene's)");
+      seen[id[k]] = 1;
+      old_of_new[k] = index_of[id[k]];
+    }
+    reorder_particles(ParticleOrder::from_old_of_new(old_of_new));
+  }
 
   // The bond network: replay the event log, then the loading history of the current bonds.
   if (bonds_) {
@@ -645,7 +694,7 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   if (particles_.rotates()) {
     for (std::size_t c = 0; c < pair_terms_.size(); ++c)
       pair_terms_[c]->load_history(r, fmt::format("contact_history_{}", c));
-    if (bottom_wall_) bottom_wall_->load_history(r, "wall_contact_history");
+    if (bottom_wall_) bottom_wall_->load_history(r, "wall_contact_history", particles_);
   }
   neighbors_.build(particles_, pair_lists_);
   if (neighbors_.reference_positions() != reference) fail("reference positions outside the box");

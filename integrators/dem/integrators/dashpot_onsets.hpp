@@ -53,6 +53,9 @@ class DashpotOnsets {
   // Returns the number of events located.
   std::uint64_t correct(const System& system, double t0, double h, const std::vector<Vec3>& end_velocity,
                         std::vector<Vec3>& velocity);
+  // The working data keyed by particle index follows a permutation of the particles (a
+  // reordering rebuild inside the step, between begin_step and correct).
+  void permute(const ParticleOrder& order);
 
  private:
   // The pairs with a cohesive particle, picked again when the lists changed.

@@ -109,6 +109,9 @@ class Hybrid final : public Multirate {
   void load_state(const StateRecord& record) override;
 
   const HybridStats& hybrid_stats() const { return hybrid_stats_; }
+  // The certificates (free_, was_free_) and the particle lists follow a reordering rebuild
+  // (one falls in unrestrict(), between an interval and the next classification).
+  void particles_reordered(const ParticleOrder& order) override;
   // Share of all particle-steps (stepped + ballistic) that the event-driven path took.
   double saved_fraction() const;
 

@@ -64,6 +64,9 @@ class JkrSubstepper {
   void integrate(System& system, double t0_s, double interval_s, double t_end_s);
 
   const JkrSubstepperStats& stats() const { return stats_; }
+  // The slot map keyed by particle index follows a permutation of the particles (its pairs
+  // are collected anew at each interval).
+  void permute(const ParticleOrder& order);
   // Checkpoints: the planned sub-step, its growth counter and the statistics (entries prefixed "jkr_").
   void save_state(StateRecord& record) const;
   void load_state(const StateRecord& record);

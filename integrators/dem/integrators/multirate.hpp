@@ -45,10 +45,16 @@ struct MultirateSettings {
   bool locate_dashpot_events = true;     // located dashpot jumps at touch and separation
 };
 
-class Multirate : public Integrator {
+class Multirate : public Integrator, public ParticleOrderListener {
  public:
   // Replaces the system's forces by the slow forces (the cohesive terms are integrated here).
+  // Listens to the system's particle order (System::add_order_listener) while it lives.
   Multirate(System& system, MultirateSettings settings);
+  ~Multirate() override;
+  Multirate(const Multirate&) = delete;
+  Multirate& operator=(const Multirate&) = delete;
+  // The per-particle working data of a macro step follows a reordering rebuild inside it.
+  void particles_reordered(const ParticleOrder& order) override;
   std::string kind() const override { return "multirate"; }
   double step(System& system) override;
   std::uint64_t advance_to(System& system, double t_target, std::uint64_t max_steps) override;
@@ -75,6 +81,7 @@ class Multirate : public Integrator {
   // lands on, exactly).
   void macro_step(System& system, double opening_kick, double h, double t_end);
 
+  System* system_;  // listened to
   MultirateSettings settings_;
   JkrSubstepper substepper_;
   std::vector<Vec3> cohesive_start_;

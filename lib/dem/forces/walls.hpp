@@ -14,6 +14,7 @@
 #include "dem/contact/contact_law.hpp"
 #include "dem/forces/wall_motion.hpp"
 #include "dem/parallel/parallel_for.hpp"
+#include "dem/particle_order.hpp"
 #include "dem/particles.hpp"
 #include "dem/state_record.hpp"
 
@@ -68,7 +69,11 @@ class BottomWall {
   const std::vector<std::uint32_t>& candidates() const { return candidates_; }
   // Checkpoints: the contacts' tangential and rolling histories (entries `prefix`_*).
   virtual void save_history(StateRecord& record, const std::string& prefix, const ParticleArrays& particles) const = 0;
-  virtual void load_history(const StateRecord& record, const std::string& prefix) = 0;
+  // Restores them onto the particles by id (`particles`: the engine's current order).
+  virtual void load_history(const StateRecord& record, const std::string& prefix, const ParticleArrays& particles) = 0;
+  // The per-particle histories follow a permutation of the particle arrays; the candidates are
+  // selected anew after it (select_candidates).
+  virtual void permute(const ParticleOrder& order) = 0;
 
  protected:
   std::unique_ptr<const WallMotion> motion_;
@@ -181,9 +186,10 @@ class BottomWallOf final : public BottomWall {
       (void)record, (void)prefix, (void)particles;
     }
   }
-  // Particle ids are engine indices here (the engine does not reorder its arrays).
-  void load_history(const StateRecord& record, const std::string& prefix) override {
+  void load_history(const StateRecord& record, const std::string& prefix, const ParticleArrays& particles) override {
     if constexpr (kSlip) {
+      std::vector<std::uint32_t> index_of(particles.size());
+      for (std::size_t i = 0; i < particles.size(); ++i) index_of[particles.id[i]] = static_cast<std::uint32_t>(i);
       const auto& id = record.get<std::vector<std::uint32_t>>(prefix + "_id");
       const auto& tangential = record.get<std::vector<Vec3>>(prefix + "_tangential");
       const auto& rolling = record.get<std::vector<Vec3>>(prefix + "_rolling");
@@ -193,12 +199,20 @@ class BottomWallOf final : public BottomWall {
       std::fill(rolling_.begin(), rolling_.end(), typename Law::Rolling::History{});
       for (std::size_t q = 0; q < id.size(); ++q) {
         if (id[q] >= tangential_.size()) throw std::runtime_error("checkpoint: wall contact of an unknown particle");
-        set_displacement(tangential_[id[q]], tangential[q]);
-        set_displacement(rolling_[id[q]], rolling[q]);
+        set_displacement(tangential_[index_of[id[q]]], tangential[q]);
+        set_displacement(rolling_[index_of[id[q]]], rolling[q]);
       }
       last_time_s_ = record.real(prefix + "_time");
     } else {
-      (void)record, (void)prefix;
+      (void)record, (void)prefix, (void)particles;
+    }
+  }
+  void permute(const ParticleOrder& order) override {
+    if constexpr (kSlip) {
+      order.permute(tangential_);
+      order.permute(rolling_);
+    } else {
+      (void)order;
     }
   }
 

@@ -72,6 +72,12 @@ class NeighborSearch {
   // Wraps x and y into the box, bins the particles and refills `lists` (one per class).
   void build(ParticleArrays& particles, std::vector<PairList>& lists);
 
+  // The particles in the order of the cells a build now would bin them into (cells by
+  // increasing index, x fastest, then y, then z; within a cell by increasing index): entry k
+  // is the index of the k-th particle. Wraps x and y into the box as build() does; the same
+  // for any thread count (a stable counting sort). For ParticleOrder (dem/particle_order.hpp).
+  const std::vector<std::uint32_t>& cell_order(ParticleArrays& particles);
+
   // Positions at the last build, and the squared displacement, (skin/2)^2, beyond which a
   // rebuild is due (for callers that fuse the check into their own pass).
   const std::vector<Vec3>& reference_positions() const { return position_at_build_; }
@@ -101,6 +107,8 @@ class NeighborSearch {
   };
   // Threads for a pass over n particles: thread_count(), fewer for small beds.
   static int threads_for(std::size_t n);
+  // Wraps x and y into the box; the grid of the particles' z slab.
+  Grid wrap_and_grid(ParticleArrays& particles, int threads) const;
   void bin_serial(const ParticleArrays& particles, const Grid& grid);
   void bin_parallel(const ParticleArrays& particles, const Grid& grid, int blocks);
   // Appends the pairs of cells [cell_begin, cell_end), in the order of a serial build.

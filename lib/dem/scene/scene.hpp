@@ -193,6 +193,12 @@ struct Scene {
 
   // [neighbor]
   double skin_m = 0.0;  // default: 0.1 * smallest diameter
+  // neighbor.reorder: the engine's particle order (dem/particle_order.hpp). "none": the scene's
+  // order throughout; "cells": at every reorder_every-th neighbour build (the first included)
+  // the arrays are permuted into the order of the cells the build bins into.
+  enum class ParticleReorder { none, cells };
+  ParticleReorder reorder = ParticleReorder::none;
+  std::uint32_t reorder_every = 10;  // neighbour builds per reordering (neighbor.reorder_every)
 
   // [run]: end time in seconds (from run.time, or run.periods * 1/frequency).
   double end_time_s = 0.0;

@@ -22,7 +22,7 @@ Entries run_control_schema() {
   return {
       {"integrator", table({{"kind", leaf()}, {"dt", leaf()}, {"max_dt", leaf()}, {"tolerance", leaf()},
                             {"min_dt", leaf()}})},
-      {"neighbor", table({{"skin", leaf()}})},
+      {"neighbor", table({{"skin", leaf()}, {"reorder", leaf()}, {"reorder_every", leaf()}})},
       {"run", table({{"periods", leaf()}, {"time", leaf()}, {"threads", leaf()}})},
       {"output", table({{"series_interval", leaf()}, {"snapshot_interval", leaf()}, {"checkpoint_interval", leaf()}})},
   };
@@ -64,6 +64,23 @@ void read_neighbor(SceneBuild& b) {
   Scene& s = b.scene;
   const Node neighbor = b.top.ensure_table("neighbor");
   s.skin_m = positive(neighbor, "skin", number_or(neighbor, "skin", "m", 0.1 * b.smallest_diameter_m), "length in m");
+  // neighbor.reorder and neighbor.reorder_every: read only when given, so that a scene without
+  // them resolves (and its output file reads) as before the keys existed.
+  if (neighbor.has("reorder")) {
+    const std::string reorder = choice(neighbor, "reorder", {"none", "cells"}, "none");
+    s.reorder = reorder == "cells" ? Scene::ParticleReorder::cells : Scene::ParticleReorder::none;
+  }
+  if (const Value* x = neighbor.find("reorder_every")) {
+    constexpr std::int64_t kMostBuilds = 1'000'000;
+    if (!x->is_integer() || x->as_integer() < 1 || x->as_integer() > kMostBuilds)
+      neighbor.fail("reorder_every", fmt::format("expected an integer from 1 to {} (neighbour builds per "
+                                                 "reordering), got {}",
+                                                 kMostBuilds, describe(*x)));
+    if (s.reorder == Scene::ParticleReorder::none)
+      neighbor.fail("reorder_every", "is a setting of neighbor.reorder = \"cells\"; the scene's order is kept "
+                                     "(neighbor.reorder is \"none\" or absent)");
+    s.reorder_every = static_cast<std::uint32_t>(x->as_integer());
+  }
   const std::vector<std::string> grid_keys = joined({"neighbor.skin"}, b.diameter_keys);  // what sizes the cells
   const Node domain = *b.top.table("domain");
   // The engine's neighbour grid (dem/neighbor/neighbor_search.hpp) is dense: cells of (largest

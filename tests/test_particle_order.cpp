@@ -1,0 +1,351 @@
+// Particle ordering (issue 11, "Threads in one scene"; docs/scene.md, neighbor.reorder;
+// docs/performance.md, "Particle ordering (issue 11)"): with neighbor.reorder = "cells" the
+// engine permutes its particle arrays into the neighbour grid's cell order at every K-th
+// build. The physics is the same; only the order of the floating-point sums changes (the
+// pair list's rows, the wall's candidates), so:
+//   1. a run reordering at every build against the same run without: the same bond events
+//      (ids, kinds, step times), positions by id equal within a round-off bound;
+//   2. the arrays really are permuted (a shuffled start comes out in cell order, ids no longer
+//      ascending), while what the user sees is in id order: the output file read back with
+//      the project's reader (SnapshotFile, read_run_file);
+//   3. a run split at its half and resumed from the checkpoint gives the uninterrupted run's
+//      file byte for byte, with reordering on (the checkpoint's engine order is adopted);
+//   4. 1, 2 and 4 threads give the same state bit for bit with reordering on.
+#include <doctest/doctest.h>
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dem/integrators/integrator.hpp"
+#include "dem/io/run_writer.hpp"
+#include "dem/io/snapshot_file.hpp"
+#include "dem/parallel/parallel_for.hpp"
+#include "dem/parallel/threads.hpp"
+#include "dem/scene/scene_loader.hpp"
+#include "dem/system.hpp"
+#include "run_dem.hpp"
+#include "run_file_content.hpp"
+
+using namespace dem;
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* const kReorderCells = "neighbor.reorder=\"cells\"";
+const char* const kEveryBuild = "neighbor.reorder_every=1";
+
+#ifdef DEM_TEST_SHORT
+const char* const kPaperPeriods = "run.periods=0.001";  // under the sanitizers: 316 steps
+const char* const kSettlingTime = "run.time=1e-5";
+#else
+const char* const kPaperPeriods = "run.periods=0.004";  // 1262 fixed steps, the first ruptures
+const char* const kSettlingTime = "run.time=6e-5";      // 1891 fixed steps, lists rebuilt during the run
+#endif
+
+Scene load(const std::string& scene_file, std::vector<std::string> overrides) {
+  return load_scene_file(std::string(DEM_SOURCE_DIR) + "/data/scenes/" + scene_file, overrides);
+}
+
+// The end of a run, in particle-id order, and what the engine's order was.
+struct EndState {
+  std::vector<Vec3> position, velocity, force;  // by engine index
+  std::vector<Vec3> position_by_id;
+  std::vector<ParticleId> id;  // engine order
+  std::vector<graph::BondEvent> events;
+  std::uint64_t reorders = 0, builds = 0, steps = 0;
+  double wall_work_j = 0.0, mechanical_energy_j = 0.0;
+  double diameter_m = 0.0;
+};
+
+EndState run(Scene scene, IntegratorKind kind, int threads = 1) {
+  scene.integrator = kind;
+  set_thread_count(threads);
+  EndState s;
+  {
+    System system(scene);
+    const auto integrator = make_integrator(scene, system);
+    integrator->advance_to(system, scene.end_time_s, ~std::uint64_t{0});
+    const ParticleArrays& p = system.particles();
+    s.position = p.position;
+    s.velocity = p.velocity;
+    s.force = p.force;
+    s.id = p.id;
+    s.position_by_id.resize(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i) s.position_by_id[p.id[i]] = p.position[i];
+    if (system.bonds()) {
+      const auto log = system.bonds()->events();
+      s.events.assign(log.begin(), log.end());
+    }
+    s.reorders = system.reorders();
+    s.builds = system.neighbor_search().build_count();
+    s.steps = integrator->stats().macro_steps;
+    s.wall_work_j = system.wall_work();
+    s.mechanical_energy_j = system.mechanical_energy();
+    s.diameter_m = system.reference_diameter();
+  }
+  set_thread_count(1);
+  return s;
+}
+
+bool ascending(const std::vector<ParticleId>& id) {
+  for (std::size_t i = 0; i < id.size(); ++i)
+    if (id[i] != i) return false;
+  return true;
+}
+
+// Largest |a - b| (nearest periodic image in x and y: a particle may be wrapped in one run and
+// not yet in the other).
+double largest_distance(const std::vector<Vec3>& a, const std::vector<Vec3>& b, double lx, double ly) {
+  double worst = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    Vec3 d = a[i] - b[i];
+    d.x -= lx * std::round(d.x / lx);
+    d.y -= ly * std::round(d.y / ly);
+    worst = std::max(worst, norm(d));
+  }
+  return worst;
+}
+
+// Bond events of two runs: the same sequence of (i, j, kind); times equal within `time_tolerance`.
+void check_same_events(const std::vector<graph::BondEvent>& a, const std::vector<graph::BondEvent>& b,
+                       double time_tolerance_s) {
+  REQUIRE(a.size() == b.size());
+  int differences = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    const bool same = a[k].i == b[k].i && a[k].j == b[k].j && a[k].kind == b[k].kind &&
+                      std::abs(a[k].time_s - b[k].time_s) <= time_tolerance_s;
+    if (!same && ++differences <= 3)
+      FAIL_CHECK(fmt::format("event {}: ({}, {}, kind {}, t = {:.17g}) against ({}, {}, kind {}, t = {:.17g})", k, a[k].i,
+                             a[k].j, static_cast<int>(a[k].kind), a[k].time_s, b[k].i, b[k].j,
+                             static_cast<int>(b[k].kind), b[k].time_s));
+  }
+  CHECK(differences == 0);
+}
+
+// The grain of the in-process thread cases (as tests/test_threads.cpp): the paper bed's 4096
+// particles and 12032 pairs take the threaded paths.
+struct GrainForTest {
+  GrainForTest() { set_parallel_min_items(2048); }
+  ~GrainForTest() { set_parallel_min_items(kDefaultParallelMinItems); }
+  GrainForTest(const GrainForTest&) = delete;
+  GrainForTest& operator=(const GrainForTest&) = delete;
+};
+
+fs::path scratch_file(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("dem_test_particle_order_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  fs::remove(dir / name);
+  return dir / name;
+}
+
+}  // namespace
+
+// Point 1. The bound: reordering changes only the order of the force sums (rows of the list,
+// pairs within a row, the wall's candidates), a relative round-off of order n_terms * eps =
+// 12 * 1.1e-16 per force per evaluation. A dense bed amplifies a perturbation exponentially
+// (the Lyapunov exponent of a granular packing); over this run's 1262 steps, a perturbation
+// of the force of 1e-15 relative grows to ~1e-13 d in the measured runs (the MESSAGE below
+// prints it). The bound 1e-9 d is 4 orders above that and 4 orders below what a wrong state
+// gives: one particle's velocity or radius taken from another particle (a permutation that
+// missed an array) moves particles by more than 1e-5 d within this run (the failure shown in
+// the report: 1.7e-2 d with the radius array left unpermuted).
+TEST_CASE("reordering at every neighbour build: the same bond events, positions by id within round-off") {
+  const Scene plain = load("paper.toml", {kPaperPeriods});
+  const Scene reordered = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
+  for (const IntegratorKind kind : {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid}) {
+    CAPTURE(static_cast<int>(kind));
+    const EndState a = run(plain, kind);
+    const EndState b = run(reordered, kind);
+    CHECK(a.reorders == 0);
+    CHECK(ascending(a.id));
+    REQUIRE(b.reorders == b.builds);  // every build reordered
+    CHECK(b.reorders >= 2);            // at t = 0 and during the run
+    CHECK_FALSE(ascending(b.id));      // the cell order is not the lattice's
+    const double worst = largest_distance(a.position_by_id, b.position_by_id, plain.x_length_m, plain.y_length_m);
+    const double bound = 1e-9 * a.diameter_m;
+    CHECK(worst <= bound);
+    // Fixed and multirate steps end on one grid in both runs: an event of one run is at a step
+    // (or located sub-step) time of the other up to the located time's round-off; the
+    // located JKR events (multirate, hybrid) come from a root find on round-off-perturbed
+    // overlaps: 1e-12 of the run's length (4e-5 s) is far below a sub-step (~1e-9 s).
+    check_same_events(a.events, b.events, 1e-12 * plain.end_time_s);
+    CHECK(a.events.size() > 33);  // transitions recorded in the run, beyond the initial bonds
+    CHECK(std::abs(a.wall_work_j - b.wall_work_j) <= 1e-9 * std::abs(a.wall_work_j));
+    MESSAGE("integrator " << static_cast<int>(kind) << ": " << a.steps << " steps, " << b.reorders
+                          << " reorderings, " << a.events.size() << " bond events equal; largest position "
+                          << "difference by id " << worst / a.diameter_m << " d (bound 1e-9 d)");
+  }
+}
+
+// Point 2, in the engine: a bed whose particles start in a shuffled index order comes out of
+// the first build in cell order (neighbouring indices close in space), ids no longer
+// ascending; the run from it equals the unshuffled run by id within the bound of point 1.
+TEST_CASE("a shuffled start is put into cell order: ids permuted, neighbouring indices near in space") {
+  Scene scene = load("settling.toml", {kSettlingTime, "particles.lattice.speed=0.2", kReorderCells, kEveryBuild});
+  Scene shuffled = scene;
+  std::vector<std::size_t> perm(scene.particles.size());
+  std::iota(perm.begin(), perm.end(), std::size_t{0});
+  std::mt19937_64 random(20261215);
+  for (std::size_t k = perm.size() - 1; k > 0; --k) std::swap(perm[k], perm[random() % (k + 1)]);
+  for (std::size_t k = 0; k < perm.size(); ++k) shuffled.particles[k] = scene.particles[perm[k]];
+
+  // Spatial locality: the mean distance between consecutive engine indices. Shuffled, it is
+  // that of two random particles of the 16 x 16 x 16 bed (~0.66 of the 16 d box side, ~10 d);
+  // in cell order it is about a cell (1.1 d): consecutive particles share a cell or are in
+  // neighbouring ones, except at the ends of the rows of cells. The bound 3 d separates them.
+  auto mean_step = [&](const System& system) {
+    const ParticleArrays& p = system.particles();
+    double sum = 0.0;
+    for (std::size_t i = 1; i < p.size(); ++i) sum += norm(p.position[i] - p.position[i - 1]);
+    return sum / static_cast<double>(p.size() - 1) / system.reference_diameter();
+  };
+  Scene kept = shuffled;
+  kept.reorder = Scene::ParticleReorder::none;
+  const System as_given(kept);
+  const System sorted(shuffled);
+  CHECK(sorted.reorders() == 1);  // at the first build
+  CHECK(mean_step(as_given) > 5.0);
+  CHECK(mean_step(sorted) < 3.0);
+  MESSAGE("mean distance of consecutive engine indices: shuffled " << mean_step(as_given) << " d, in cell order "
+                                                                   << mean_step(sorted) << " d");
+  // The engine's ids: a permutation, not the scene's order.
+  std::vector<ParticleId> ids = sorted.particles().id;
+  CHECK_FALSE(ascending(ids));
+  std::sort(ids.begin(), ids.end());
+  CHECK(ascending(ids));
+  // Every particle with its own properties: material, radius, mass follow its id.
+  for (std::size_t i = 0; i < sorted.particles().size(); ++i) {
+    const ParticleSpec& spec = shuffled.particles[sorted.particles().id[i]];
+    CHECK(sorted.particles().position[i] == spec.position_m);  // (inside the box: not wrapped)
+    CHECK(sorted.particles().material[i] == spec.material);
+  }
+
+  // The runs: the shuffled start reordered against the lattice order kept, by lattice place.
+  const EndState a = run(kept, IntegratorKind::fixed);
+  const EndState b = run(shuffled, IntegratorKind::fixed);
+  CHECK(b.reorders >= 2);
+  const double worst = largest_distance(a.position_by_id, b.position_by_id, scene.x_length_m, scene.y_length_m);
+  CHECK(worst <= 1e-9 * a.diameter_m);  // the bound of the case above
+  MESSAGE("settling bed from a shuffled start, " << b.reorders << " reorderings: largest difference by id "
+                                                 << worst / a.diameter_m << " d");
+}
+
+// Point 2, in the file: `dem run` with reordering writes its snapshots and events in id order.
+// The first snapshot (t = 0, after the first build's permutation) holds the scene's
+// positions row for row (id = row); the last one equals the run without reordering within the
+// bound of point 1; the events are those of the run without reordering.
+TEST_CASE("dem run with reordering: snapshots and bond events in particle-id order") {
+  const std::string scene_file = std::string(DEM_SOURCE_DIR) + "/data/scenes/paper.toml";
+  const std::string common = fmt::format("run {} --quiet --threads 1 --force --set {} --set output.snapshot_interval=2e-5",
+                                         test::shell_quote(scene_file), kPaperPeriods);
+  const fs::path plain = scratch_file("plain.h5"), reordered = scratch_file("reordered.h5");
+  const auto a = test::run_dem(common + " --out " + test::shell_quote(plain.string()));
+  REQUIRE_MESSAGE(a.status == 0, a.output);
+  const auto b = test::run_dem(common + " --set " + test::shell_quote(kReorderCells) + " --set " +
+                               test::shell_quote(kEveryBuild) + " --out " + test::shell_quote(reordered.string()));
+  REQUIRE_MESSAGE(b.status == 0, b.output);
+
+  const Scene scene = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
+  {
+    const System system(scene);  // the engine order of the file's run at t = 0: permuted
+    REQUIRE_FALSE(ascending(system.particles().id));
+  }
+  const SnapshotFile file_a(plain.string()), file_b(reordered.string());
+  const SnapshotIndex index_a = file_a.index(), index_b = file_b.index();
+  REQUIRE(index_b.entries.size() >= 2);
+  REQUIRE(index_a.entries.size() == index_b.entries.size());
+  const SnapshotData first = file_b.read(index_b.entries.front());
+  REQUIRE(first.t_s == 0.0);
+  REQUIRE(first.position_m.size() == scene.particles.size());
+  for (std::size_t id = 0; id < scene.particles.size(); ++id) {
+    if (!(first.position_m[id] == scene.particles[id].position_m)) {
+      FAIL_CHECK("snapshot row " << id << " is not particle " << id);
+      break;
+    }
+  }
+  const SnapshotData last_a = file_a.read(index_a.entries.back()), last_b = file_b.read(index_b.entries.back());
+  REQUIRE(last_a.t_s == last_b.t_s);
+  const double worst = largest_distance(last_a.position_m, last_b.position_m, scene.x_length_m, scene.y_length_m);
+  CHECK(worst <= 1e-9 * scene.cohesive_material()->diameter_m);
+  CHECK(last_a.bonds == last_b.bonds);  // pairs of ids
+  CHECK(last_a.type == last_b.type);
+  const RunFile run_a = read_run_file(plain.string()), run_b = read_run_file(reordered.string());
+  check_same_events(run_a.events, run_b.events, 1e-12 * scene.end_time_s);
+  CHECK(run_a.events.size() > 33);
+  MESSAGE(index_b.entries.size() << " snapshots, " << run_b.events.size()
+                                 << " events in id order; last snapshot differs by " << worst << " m at most");
+}
+
+// Point 3. As test_restart's "N steps equal N/2 steps resumed for N/2 more", with reordering
+// at every build: the checkpoint at the half holds the engine order then, the resumed run
+// adopts it, and the file is the uninterrupted run's byte for byte.
+TEST_CASE("reordering on: N steps equal N/2 steps resumed for N/2 more, bit for bit") {
+  const std::string scene_file = std::string(DEM_SOURCE_DIR) + "/data/scenes/paper.toml";
+  for (const char* kind : {"fixed", "multirate", "hybrid"}) {
+    CAPTURE(kind);
+    const std::string common =
+        fmt::format("run {} --quiet --force --set particles.lattice.counts=[8,8,8] --set domain.x_length=8e-4 "
+                    "--set domain.y_length=8e-4 --set particles.agglomerate.centre_index=[4,4,4] --set "
+                    "integrator.kind={} --set output.series_interval=1.25e-6 --set {} --set {}",
+                    test::shell_quote(scene_file), kind, test::shell_quote(kReorderCells), test::shell_quote(kEveryBuild));
+    const fs::path full = scratch_file(std::string(kind) + "_full.h5"), split = scratch_file(std::string(kind) + "_split.h5");
+    const auto a = test::run_dem(common + " --set run.periods=0.004 --out " + test::shell_quote(full.string()));
+    REQUIRE_MESSAGE(a.status == 0, a.output);
+    const auto b = test::run_dem(common + " --set run.periods=0.002 --out " + test::shell_quote(split.string()));
+    REQUIRE_MESSAGE(b.status == 0, b.output);
+    const auto r = test::run_dem("run --resume " + test::shell_quote(split.string()) + " --quiet --set run.periods=0.004");
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    const test::FileContent x = test::read_content(full), y = test::read_content(split);
+    CHECK(x.complete == 1);
+    test::check_identical(x, y);
+  }
+  // The split run's engine order at the half is not the scene's (else the case would not
+  // test the adoption of a saved order).
+  const Scene scene = load("paper.toml", {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4",
+                                          "domain.y_length=8e-4", "particles.agglomerate.centre_index=[4,4,4]",
+                                          "run.periods=0.002", kReorderCells, kEveryBuild});
+  const EndState half = run(scene, IntegratorKind::fixed);
+  CHECK_FALSE(ascending(half.id));
+  CHECK(half.reorders >= 2);
+}
+
+// Point 4. As tests/test_threads.cpp, with reordering at every build: the permutation comes
+// from the build's stable counting sort, the same for any thread count, so the state is the
+// same bit for bit.
+TEST_CASE("reordering on: the same state at 1, 2 and 4 threads, bit for bit") {
+  const GrainForTest grain;
+  const Scene paper = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
+  const Scene settling = load("settling.toml", {kSettlingTime, "particles.lattice.speed=0.2", kReorderCells, kEveryBuild});
+  for (const Scene* scene : {&paper, &settling}) {
+    for (const IntegratorKind kind : {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid}) {
+      CAPTURE(static_cast<int>(kind));
+      CAPTURE(scene->source_path);
+      const EndState one = run(*scene, kind, 1);
+      REQUIRE(one.reorders >= 2);
+      for (const int threads : {2, 4}) {
+        CAPTURE(threads);
+        const EndState s = run(*scene, kind, threads);
+        CHECK(s.id == one.id);
+        CHECK(s.position == one.position);
+        CHECK(s.velocity == one.velocity);
+        CHECK(s.force == one.force);
+        CHECK(s.reorders == one.reorders);
+        CHECK(s.wall_work_j == one.wall_work_j);
+        CHECK(s.mechanical_energy_j == one.mechanical_energy_j);
+        REQUIRE(s.events.size() == one.events.size());
+        for (std::size_t k = 0; k < s.events.size(); ++k) {
+          CHECK(s.events[k].time_s == one.events[k].time_s);
+          CHECK(s.events[k].overlap_m == one.events[k].overlap_m);
+        }
+      }
+    }
+  }
+}
