@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <memory>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
@@ -312,6 +313,81 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
   return all_same ? 0 : 1;
 }
 
+// The scene's particles in a random order (a fixed seed): the index order of a bed that has
+// mixed completely, the worst case for the memory locality of the pair loop.
+Scene shuffled(Scene scene) {
+  std::mt19937_64 random(20261215);
+  auto& p = scene.particles;
+  for (std::size_t k = p.size() - 1; k > 0; --k) std::swap(p[k], p[random() % (k + 1)]);
+  return scene;
+}
+
+Scene reordered(Scene scene) {
+  scene.reorder = Scene::ParticleReorder::cells;
+  return scene;
+}
+
+// `dem bench --particle-order`: each bed with neighbor.reorder = "none" and = "cells" (every
+// Scene::reorder_every-th build), one System each, windows interleaved in the order none,
+// cells, cells, none, ... so that a drift of the load cancels; the speed ratio of each
+// adjacent pair of windows, their median and spread. Both systems of a bed follow the same
+// trajectory (the reordering changes only the order of the sums, so the positions by id
+// agree to round-off): the largest difference is printed.
+int particle_order(const BenchRequest& request, const Scene& paper, const Scene& large) {
+  struct Pair {
+    std::string name;
+    std::unique_ptr<Case> none, cells;
+  };
+  std::vector<Pair> beds;
+  if (request.large_bed) {
+    const Scene bed = shuffled(large);
+    beds.push_back({"64^3 bed, shuffled start", std::make_unique<Case>("64^3 bed, shuffled, reorder none", bed, request.dt_s),
+                    std::make_unique<Case>("64^3 bed, shuffled, reorder cells", reordered(bed), request.dt_s)});
+  }
+  beds.push_back({"paper scene", std::make_unique<Case>("paper scene, reorder none", paper, request.dt_s),
+                  std::make_unique<Case>("paper scene, reorder cells", reordered(paper), request.dt_s)});
+  std::printf("threads: %d; neighbor.reorder_every = %u\n", thread_count(), reordered(paper).reorder_every);
+  for (int w = 0; w < request.windows; ++w) {
+    for (Pair& b : beds) {
+      if (w % 2 == 0) {
+        b.none->window(request.steps_per_window);
+        b.cells->window(request.steps_per_window);
+      } else {
+        b.cells->window(request.steps_per_window);
+        b.none->window(request.steps_per_window);
+      }
+    }
+  }
+  std::printf("%-40s %7s %11s %11s %11s %6s %8s %9s\n", "case", "N", "p-steps/s", "min", "max", "steps", "rebuilds",
+              "reorders");
+  for (const Pair& b : beds) {
+    for (const Case* c : {b.none.get(), b.cells.get()}) {
+      const CaseResult r = c->result(request.dt_s);
+      std::printf("%-40s %7zu %11.3g %11.3g %11.3g %6llu %8llu %9llu\n", r.name.c_str(), r.particles,
+                  r.particle_steps_per_s, *std::min_element(c->rates.begin(), c->rates.end()),
+                  *std::max_element(c->rates.begin(), c->rates.end()), static_cast<unsigned long long>(r.steps),
+                  static_cast<unsigned long long>(r.rebuilds), static_cast<unsigned long long>(c->system->reorders()));
+    }
+  }
+  std::printf("p-steps/s: median over the windows\n");
+  for (const Pair& b : beds) {
+    std::vector<double> ratios;
+    for (std::size_t w = 0; w < b.none->rates.size(); ++w) ratios.push_back(b.cells->rates[w] / b.none->rates[w]);
+    const ParticleArrays& x = b.none->system->particles();
+    const ParticleArrays& y = b.cells->system->particles();
+    std::vector<Vec3> by_id(x.size());
+    for (std::size_t i = 0; i < y.size(); ++i) by_id[y.id[i]] = y.position[i];
+    double worst = 0.0;
+    for (std::size_t i = 0; i < x.size(); ++i) worst = std::max(worst, norm(x.position[x.id[i]] - by_id[x.id[i]]));
+    std::printf("speed ratio, %s, reorder cells / none: %.3f (median of the per-window ratios; min %.3f, max %.3f); "
+                "largest position difference by id after %llu steps: %.3g m\n",
+                b.name.c_str(), median(ratios), *std::min_element(ratios.begin(), ratios.end()),
+                *std::max_element(ratios.begin(), ratios.end()),
+                static_cast<unsigned long long>(b.none->timed_steps + 100), worst);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int bench_command(const BenchRequest& request) {
@@ -337,6 +413,14 @@ int bench_command(const BenchRequest& request) {
               "steps, then %d timed windows of %llu steps, the cases' windows interleaved so that they share the "
               "machine's load\n",
               request.scene_path.c_str(), request.dt_s, request.windows, static_cast<unsigned long long>(request.steps_per_window));
+  if (request.particle_order) {
+    try {
+      return particle_order(request, paper, large);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "dem bench: %s\n", e.what());
+      return 1;
+    }
+  }
   if (request.threads.size() > 1) {
     try {
       return thread_scaling(request, paper, large);

@@ -43,6 +43,10 @@ struct BenchRequest {
   // Instead: the pair-force loop over dem::Vec3 against the same loop over Eigen::Vector3d,
   // 20 x `windows` interleaved pairs of timings (docs/performance.md).
   bool vec3_vs_eigen = false;
+  // Instead: neighbor.reorder = "cells" against "none" (docs/performance.md, "Particle ordering
+  // (issue 11)"): the 64^3 bed (unless --no-large) started from a shuffled particle order, and
+  // the paper scene in its own order, at the first --threads count, windows interleaved.
+  bool particle_order = false;
   // --threads: one count, the threads of every case (default: all cores); several (1,2), each
   // case at each count, windows interleaved, with the speed ratios to the first count.
   std::vector<int> threads;

@@ -81,6 +81,10 @@ int main(int argc, char** argv) {
                       "Instead: the pair-force loop over dem::Vec3 against the same loop over Eigen::Vector3d, "
                       "20 x --windows interleaved pairs of timings")
       ->excludes(checksum_cost);
+  bench_cmd->add_flag("--particle-order", bench.particle_order,
+                      "Instead: neighbor.reorder = \"cells\" against \"none\" on the 64^3 bed started from a "
+                      "shuffled particle order (and the paper scene), windows interleaved")
+      ->excludes(checksum_cost);
 
   dem::StudyRequest study;
   CLI::App* study_cmd = app.add_subcommand("study", "Studies: work-precision (docs/work_precision.md), breakage (docs/breakage.md)");
