@@ -322,8 +322,14 @@ Scene shuffled(Scene scene) {
   return scene;
 }
 
+// The scene with neighbor.reorder = "cells" (its reorder_every as given: --set
+// neighbor.reorder=\"cells\" --set neighbor.reorder_every=K), and with "none".
 Scene reordered(Scene scene) {
   scene.reorder = Scene::ParticleReorder::cells;
+  return scene;
+}
+Scene not_reordered(Scene scene) {
+  scene.reorder = Scene::ParticleReorder::none;
   return scene;
 }
 
@@ -337,22 +343,27 @@ int particle_order(const BenchRequest& request, const Scene& paper, const Scene&
   struct Pair {
     std::string name;
     std::unique_ptr<Case> none, cells;
+    std::unique_ptr<Case> unshuffled;  // the 64^3 bed in its lattice order, reorder none: what mixing cost
   };
   std::vector<Pair> beds;
   if (request.large_bed) {
     const Scene bed = shuffled(large);
-    beds.push_back({"64^3 bed, shuffled start", std::make_unique<Case>("64^3 bed, shuffled, reorder none", bed, request.dt_s),
-                    std::make_unique<Case>("64^3 bed, shuffled, reorder cells", reordered(bed), request.dt_s)});
+    beds.push_back({"64^3 bed, shuffled start",
+                    std::make_unique<Case>("64^3 bed, shuffled, reorder none", not_reordered(bed), request.dt_s),
+                    std::make_unique<Case>("64^3 bed, shuffled, reorder cells", reordered(bed), request.dt_s),
+                    std::make_unique<Case>("64^3 bed, lattice order, reorder none", not_reordered(large), request.dt_s)});
   }
-  beds.push_back({"paper scene", std::make_unique<Case>("paper scene, reorder none", paper, request.dt_s),
-                  std::make_unique<Case>("paper scene, reorder cells", reordered(paper), request.dt_s)});
+  beds.push_back({"paper scene", std::make_unique<Case>("paper scene, reorder none", not_reordered(paper), request.dt_s),
+                  std::make_unique<Case>("paper scene, reorder cells", reordered(paper), request.dt_s), nullptr});
   std::printf("threads: %d; neighbor.reorder_every = %u\n", thread_count(), reordered(paper).reorder_every);
   for (int w = 0; w < request.windows; ++w) {
     for (Pair& b : beds) {
       if (w % 2 == 0) {
         b.none->window(request.steps_per_window);
         b.cells->window(request.steps_per_window);
+        if (b.unshuffled) b.unshuffled->window(request.steps_per_window);
       } else {
+        if (b.unshuffled) b.unshuffled->window(request.steps_per_window);
         b.cells->window(request.steps_per_window);
         b.none->window(request.steps_per_window);
       }
@@ -361,7 +372,8 @@ int particle_order(const BenchRequest& request, const Scene& paper, const Scene&
   std::printf("%-40s %7s %11s %11s %11s %6s %8s %9s\n", "case", "N", "p-steps/s", "min", "max", "steps", "rebuilds",
               "reorders");
   for (const Pair& b : beds) {
-    for (const Case* c : {b.none.get(), b.cells.get()}) {
+    for (const Case* c : {b.none.get(), b.cells.get(), b.unshuffled.get()}) {
+      if (c == nullptr) continue;
       const CaseResult r = c->result(request.dt_s);
       std::printf("%-40s %7zu %11.3g %11.3g %11.3g %6llu %8llu %9llu\n", r.name.c_str(), r.particles,
                   r.particle_steps_per_s, *std::min_element(c->rates.begin(), c->rates.end()),
@@ -384,6 +396,13 @@ int particle_order(const BenchRequest& request, const Scene& paper, const Scene&
                 b.name.c_str(), median(ratios), *std::min_element(ratios.begin(), ratios.end()),
                 *std::max_element(ratios.begin(), ratios.end()),
                 static_cast<unsigned long long>(b.none->timed_steps + 100), worst);
+    if (b.unshuffled) {
+      std::vector<double> own;
+      for (std::size_t w = 0; w < b.none->rates.size(); ++w) own.push_back(b.cells->rates[w] / b.unshuffled->rates[w]);
+      std::printf("speed ratio, %s reordered / the same bed in its lattice order (reorder none): %.3f (min %.3f, max %.3f)\n",
+                  b.name.c_str(), median(own), *std::min_element(own.begin(), own.end()),
+                  *std::max_element(own.begin(), own.end()));
+    }
   }
   return 0;
 }
