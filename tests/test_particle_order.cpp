@@ -156,13 +156,16 @@ fs::path scratch_file(const std::string& name) {
 
 // Point 1. The bound: reordering changes only the order of the force sums (rows of the list,
 // pairs within a row, the wall's candidates), a relative round-off of order n_terms * eps =
-// 12 * 1.1e-16 per force per evaluation. A dense bed amplifies a perturbation exponentially
-// (the Lyapunov exponent of a granular packing); over this run's 1262 steps, a perturbation
-// of the force of 1e-15 relative grows to ~1e-13 d in the measured runs (the MESSAGE below
-// prints it). The bound 1e-9 d is 4 orders above that and 4 orders below what a wrong state
-// gives: one particle's velocity or radius taken from another particle (a permutation that
-// missed an array) moves particles by more than 1e-5 d within this run (the failure shown in
-// the report: 1.7e-2 d with the radius array left unpermuted).
+// 12 * 1.1e-16 per force per evaluation (pairs out of contact add an exact zero, and a sum
+// of two contacts is the same in either order, so in a bed of few contacts per particle the
+// sums are mostly the same bits: the measured difference in these runs is 0, the MESSAGE
+// prints it). Over this run's 1262 steps a relative force error of 1e-15 per step moves a
+// particle by at most ~N^2 h^2 |F|/m 1e-15 ~ 1e-15 of its displacement, and a collision
+// chain amplifies it by a few orders at most over so few contact times (~25 here): 1e-9 d
+// is far above that, and far below what a wrong state gives: a velocity taken from another
+// particle (a permutation that missed an array) moves particles by 1e-6 d or more within
+// this run (the failures shown in the report: 6.3e-3 d with the velocity array left
+// unpermuted, 2.9e-6 d with the multirate's predicted velocities left unpermuted).
 TEST_CASE("reordering at every neighbour build: the same bond events, positions by id within round-off") {
   const Scene plain = load("paper.toml", {kPaperPeriods});
   const Scene reordered = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
