@@ -43,9 +43,12 @@ const char* const kReorderCells = "neighbor.reorder=\"cells\"";
 const char* const kEveryBuild = "neighbor.reorder_every=1";
 
 #ifdef DEM_TEST_SHORT
-const char* const kPaperPeriods = "run.periods=0.001";  // under the sanitizers: 316 steps
-const char* const kSettlingTime = "run.time=1e-5";
-const char* const kFrictionPeriods = "run.periods=0.0005";
+// Under the sanitizers: half the runs, still long enough for neighbour builds (and so
+// reorderings) after the first (at 0.2 m/s the settling bed's particles cross half the skin
+// after 2.5e-5 s).
+const char* const kPaperPeriods = "run.periods=0.002";  // 631 steps
+const char* const kSettlingTime = "run.time=3e-5";
+const char* const kFrictionPeriods = "run.periods=0.002";
 #else
 const char* const kPaperPeriods = "run.periods=0.004";  // 1262 fixed steps, the first ruptures
 const char* const kSettlingTime = "run.time=6e-5";      // 1891 fixed steps, lists rebuilt during the run
@@ -354,7 +357,7 @@ TEST_CASE("a shuffled start is put into cell order: ids permuted, neighbouring i
 // bound of point 1; the events are those of the run without reordering.
 TEST_CASE("dem run with reordering: snapshots and bond events in particle-id order") {
   const std::string scene_file = std::string(DEM_SOURCE_DIR) + "/data/scenes/paper.toml";
-  const std::string common = fmt::format("run {} --quiet --threads 1 --force --set {} --set output.snapshot_interval=2e-5",
+  const std::string common = fmt::format("run {} --quiet --threads 1 --force --set {} --set output.snapshot_interval=5e-6",
                                          test::shell_quote(scene_file), kPaperPeriods);
   const fs::path plain = scratch_file("plain.h5"), reordered = scratch_file("reordered.h5");
   const auto a = test::run_dem(common + " --out " + test::shell_quote(plain.string()));
@@ -454,7 +457,12 @@ TEST_CASE("reordering on: the same state at 1, 2 and 4 threads, bit for bit") {
   const GrainForTest grain;
   const Scene paper = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
   const Scene settling = load("settling.toml", {kSettlingTime, "particles.lattice.speed=0.2", kReorderCells, kEveryBuild});
+#ifdef DEM_TEST_SHORT
+  (void)settling;  // under the sanitizers the paper scene only (the suite's time)
+  for (const Scene* scene : {&paper}) {
+#else
   for (const Scene* scene : {&paper, &settling}) {
+#endif
     for (const IntegratorKind kind : {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid}) {
       CAPTURE(static_cast<int>(kind));
       CAPTURE(scene->source_path);
