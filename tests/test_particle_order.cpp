@@ -39,6 +39,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// The integrators the in-process cases run: all three; under the sanitizers the fixed step
+// and the multirate scheme (the hybrid's own state is run by the restart case there).
+#ifdef DEM_TEST_SHORT
+const std::vector<IntegratorKind> kKinds = {IntegratorKind::fixed, IntegratorKind::multirate};
+#else
+const std::vector<IntegratorKind> kKinds = {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid};
+#endif
+
 const char* const kReorderCells = "neighbor.reorder=\"cells\"";
 const char* const kEveryBuild = "neighbor.reorder_every=1";
 
@@ -172,7 +180,7 @@ fs::path scratch_file(const std::string& name) {
 TEST_CASE("reordering at every neighbour build: the same bond events, positions by id within round-off") {
   const Scene plain = load("paper.toml", {kPaperPeriods});
   const Scene reordered = load("paper.toml", {kPaperPeriods, kReorderCells, kEveryBuild});
-  for (const IntegratorKind kind : {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid}) {
+  for (const IntegratorKind kind : kKinds) {
     CAPTURE(static_cast<int>(kind));
     const EndState a = run(plain, kind);
     const EndState b = run(reordered, kind);
@@ -463,7 +471,7 @@ TEST_CASE("reordering on: the same state at 1, 2 and 4 threads, bit for bit") {
 #else
   for (const Scene* scene : {&paper, &settling}) {
 #endif
-    for (const IntegratorKind kind : {IntegratorKind::fixed, IntegratorKind::multirate, IntegratorKind::hybrid}) {
+    for (const IntegratorKind kind : kKinds) {
       CAPTURE(static_cast<int>(kind));
       CAPTURE(scene->source_path);
       const EndState one = run(*scene, kind, 1);
