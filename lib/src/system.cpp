@@ -481,10 +481,14 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
     bad |= !(d2 == d2);
   };
   if (worth_threads(n)) {
-    [[maybe_unused]] const int threads = thread_count();  // unused without OpenMP
-    [[maybe_unused]] const std::size_t piece = loop_piece(n, threads);
-    DEM_OMP(omp parallel for schedule(dynamic, piece) num_threads(threads) reduction(max : worst) reduction(| : non_finite))
-    for (std::size_t k = 0; k < n; ++k) step(k, worst, non_finite);
+    const int threads = thread_count();
+    const std::size_t pieces = std::min(n, static_cast<std::size_t>(threads) * kPiecesPerThread);
+    PieceQueues queues(pieces, threads);
+    DEM_OMP(omp parallel num_threads(threads) reduction(max : worst) reduction(| : non_finite))
+    queues.run(current_thread(), [&](std::size_t piece) {
+      const std::size_t end = piece_begin(n, piece + 1, pieces);
+      for (std::size_t k = piece_begin(n, piece, pieces); k < end; ++k) step(k, worst, non_finite);
+    });
   } else {
     for (std::size_t k = 0; k < n; ++k) step(k, worst, non_finite);
   }

@@ -40,4 +40,12 @@ int thread_count() {
 #endif
 }
 
+int current_thread() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
+
 }  // namespace dem

@@ -457,8 +457,10 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   // passed to out.pair(k, j, output) (out.out_of_reach(k) for a pair out of the law's
   // reach), and the row's sums of force_i and torque_i, accumulated in pair order from zero,
   // to out.row(r, i, force, torque).
+  // (Not inlined into the parallel region: inlined there, its loop ran 1.25x slower on one
+  // thread than the serial path's copy; out of line, 1.17x: docs/performance.md, "Scaling".)
   template <bool kSlowOnly, bool kUniform, class Out>
-  void pair_rows(std::size_t row_first, std::size_t row_last, const ParticleArrays& particles,
+  [[gnu::noinline]] void pair_rows(std::size_t row_first, std::size_t row_last, const ParticleArrays& particles,
                  const PeriodicImages& images, double time_s, double dt, PairChunk& chunk, Out& out) {
     const PairList& list = *list_;
     const Vec3* x = particles.position.data();
@@ -560,10 +562,12 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
 
   // accumulate_pairs on `threads` threads, in one pass over the list and the same sums as
   // the serial loop. The rows are cut into kChunksPerThread chunks per thread, of about equal
-  // pair counts, which the threads take in turn as they finish one (a thread whose core is
-  // taken by another process holds up the others by one chunk at most). A particle is owned
-  // by the chunk holding its row (a particle without a row: by the first chunk where it is
-  // some pair's j), and only its owner's thread writes its force and torque. In the serial loop, particle p receives its contributions (the pairs'
+  // pair counts; each thread takes its own block of chunks first, then helps with the others'
+  // (PieceQueues: the same particles stay in a core's cache from step to step, and a thread
+  // whose core is taken by another process holds up the others by one chunk at most). A
+  // particle is owned by the chunk holding its row (a particle without a row: by the first
+  // chunk where it is some pair's j), and only its owner's thread writes its force and
+  // torque. In the serial loop, particle p receives its contributions (the pairs'
   // reactions where it is j, its row's sum) in row order, that is: those of the chunks before
   // its owner's, then its owner's, then those of the chunks after. So, per chunk c, in pair
   // order while the rows are evaluated:
@@ -582,49 +586,62 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     const std::size_t chunk_count = chunks_.size();
     if (owners_stale_ || owner_chunks_ != chunk_count || owner_code_.size() != particles.size())
       build_owners(particles.size(), chunk_count);
-    deferred_.resize(chunk_count * chunk_count);
     Vec3* f = particles.force.data();
     Vec3* torque = particles.torque.data();
     const std::uint32_t* owner_code = owner_code_.data();
     (void)threads;  // (without OpenMP)
+    PieceQueues evaluation(chunk_count, threads), sums(chunk_count, threads);
     DEM_OMP(omp parallel num_threads(threads))
     {
-      DEM_OMP(omp for schedule(dynamic, 1))
-      for (std::size_t chunk = 0; chunk < chunk_count; ++chunk) {
-        for (std::size_t d = 0; d < chunk_count; ++d) deferred_[chunk * chunk_count + d].entries.clear();
-        OwnedRows out{f, torque, owner_code, &deferred_[chunk * chunk_count], static_cast<std::uint32_t>(chunk)};
+      evaluation.run(current_thread(), [&](std::size_t chunk) {
+        Deferred** cursor = &deferred_cursor_[chunk * chunk_count];
+        for (std::size_t d = 0; d < chunk_count; ++d) cursor[d] = deferred_[chunk * chunk_count + d].entries.data();
+        OwnedRows out{f, torque, owner_code, cursor, static_cast<std::uint32_t>(chunk)};
         const std::size_t first = chunk_row_[chunk], last = chunk_row_[chunk + 1];
         PairChunk& notes = chunks_[chunk];
         if (uniform_sizes_)
           pair_rows<kSlowOnly, true>(first, last, particles, images, time_s, dt, notes, out);
         else
           pair_rows<kSlowOnly, false>(first, last, particles, images, time_s, dt, notes, out);
-      }
-      // (the end of the omp for is a barrier: every buffer is written)
-      DEM_OMP(omp for schedule(dynamic, 1))
-      for (std::size_t chunk = 0; chunk < chunk_count; ++chunk) {
+        for (std::size_t d = 0; d < chunk_count; ++d) {
+          DeferredBuffer& b = deferred_[chunk * chunk_count + d];
+          b.used = static_cast<std::size_t>(cursor[d] - b.entries.data());
+        }
+      });
+      DEM_OMP(omp barrier)  // every buffer is written
+      sums.run(current_thread(), [&](std::size_t chunk) {
         for (std::size_t c = 0; c < chunk_count; ++c) {
           // c < d, then d's own buffer (c == d), then c > d: chunk order.
-          for (const Deferred& e : deferred_[c * chunk_count + chunk].entries) {
+          const DeferredBuffer& b = deferred_[c * chunk_count + chunk];
+          for (std::size_t n = 0; n < b.used; ++n) {
+            const Deferred& e = b.entries[n];
             f[e.particle] += e.force;
-            if constexpr (kSlip) torque[e.particle] += e.torque;
+            if constexpr (kSlip) torque[e.particle] += Vec3(e.torque);
           }
         }
-      }
+      });
     }
   }
 
   // A contribution to a particle's force (and torque) kept for after the pass.
+  // (The torque only for a law with a slip part: 32 bytes instead of 56 without.)
+  struct NoTorque {
+    NoTorque() = default;
+    NoTorque(const Vec3&) {}
+  };
   struct Deferred {
     std::uint32_t particle;
     Vec3 force;
-    Vec3 torque;
+    [[no_unique_address]] std::conditional_t<kSlip, Vec3, NoTorque> torque;
   };
+  // A buffer's entries are sized at build_owners() to the contributions the list can send
+  // through it, so that the pair loop writes them through a cursor, with no call.
   struct alignas(64) DeferredBuffer {  // (a cache line of its own, as PairChunk)
     std::vector<Deferred> entries;
+    std::size_t used = 0;
   };
   // Chunks of the list per thread (accumulate_on_threads).
-  static constexpr std::size_t kChunksPerThread = 4;
+  static constexpr std::size_t kChunksPerThread = 2;
   // owner_code_[p]: p's owning chunk << 1 | 1 when an earlier chunk contributes to p.
   static constexpr std::uint32_t kEarlierContribution = 1u;
   // The pair loop's output on chunk `chunk` (accumulate_on_threads): deferred[d] is the
@@ -633,7 +650,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
     Vec3* f;
     Vec3* torque;
     const std::uint32_t* owner_code;
-    DeferredBuffer* deferred;
+    Deferred** cursor;  // cursor[d]: the next free entry of buffer (chunk -> d)
     std::uint32_t chunk;
     void add(std::uint32_t p, const Vec3& force, const Vec3& torque_p) {
       const std::uint32_t code = owner_code[p];
@@ -641,7 +658,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
         f[p] += force;
         if constexpr (kSlip) torque[p] += torque_p;
       } else {
-        deferred[code >> 1].entries.push_back({p, force, torque_p});
+        *cursor[code >> 1]++ = Deferred{p, force, torque_p};
       }
     }
     void pair(std::uint32_t, std::uint32_t j, const PairOutput& o) { add(j, -o.force_i, o.torque_j); }
@@ -677,6 +694,27 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
         else if ((code >> 1) > c) code |= kEarlierContribution;  // owned by a later chunk
       }
     }
+    // Each buffer (c -> d) sized to the contributions of c's rows to particles of d != c
+    // or to particles of c that an earlier chunk contributes to (OwnedRows::add).
+    std::vector<std::size_t> sends(chunk_count * chunk_count, 0);
+    for (std::size_t c = 0; c < chunk_count; ++c) {
+      const auto mine = static_cast<std::uint32_t>(c) << 1;
+      auto count = [&](std::uint32_t p) {
+        const std::uint32_t code = owner_code_[p];
+        if (code != mine) ++sends[c * chunk_count + (code >> 1)];
+      };
+      for (std::size_t r = chunk_row_[c]; r < chunk_row_[c + 1]; ++r) {
+        count(list.row_particle[r]);
+        for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k)
+          count(list.neighbor[k] & kNeighborIndexMask);
+      }
+    }
+    deferred_.resize(chunk_count * chunk_count);
+    deferred_cursor_.resize(chunk_count * chunk_count);
+    for (std::size_t b = 0; b < sends.size(); ++b) {
+      deferred_[b].entries.resize(sends[b]);
+      deferred_[b].used = 0;
+    }
     owner_chunks_ = chunk_count;
     owners_stale_ = false;
   }
@@ -702,6 +740,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   std::size_t owner_chunks_ = 0;
   std::vector<std::uint32_t> owner_code_;
   std::vector<DeferredBuffer> deferred_;  // buffer (c -> d) at c * chunks + d
+  std::vector<Deferred*> deferred_cursor_;  // the pair loop's cursors into deferred_, alike
 };
 
 }  // namespace dem

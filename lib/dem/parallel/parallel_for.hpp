@@ -7,6 +7,7 @@
 //
 // DEM_OMP(directive) is an OpenMP pragma when the compiler has OpenMP, nothing otherwise.
 #include <algorithm>
+#include <atomic>
 #include <cstddef>
 #include <vector>
 
@@ -31,22 +32,64 @@ inline bool worth_threads(std::size_t items, std::size_t min_items = 0) {
 }
 
 // The pieces a loop over `n` items is cut into on `threads` threads: kPiecesPerThread per
-// thread, which the threads take in turn as they finish one (schedule(dynamic, piece)), so
-// that a thread whose core another process has taken holds the others up by one piece at
-// most, not by its whole share. Which thread works on an item changes nothing in the results.
+// thread. Which thread works on an item changes nothing in the results.
 constexpr std::size_t kPiecesPerThread = 4;
 inline std::size_t loop_piece(std::size_t n, int threads) {
   return std::max<std::size_t>(1, n / (static_cast<std::size_t>(threads) * kPiecesPerThread));
 }
 
+// Pieces [0, pieces) dealt to a team of `threads` threads, each first taking, in order, the
+// pieces of its own block (thread t: [t P / T, (t + 1) P / T)), then helping the others with
+// what is left of theirs. A thread thus works on the same pieces step after step while the
+// cores keep pace, so the particles it touches stay in its core's cache (on the paper's bed,
+// which fits in a core's cache, 2 threads ran at 0.70x one thread's speed with the pieces
+// taken in turn by whichever thread was free, 1.45x with fixed blocks: docs/performance.md,
+// "Scaling"); and a thread whose core another process holds up delays the others by one
+// piece at most, not by its whole block. Used inside a parallel region of `threads` threads,
+// each calling run() once; run() does not wait for the others.
+class PieceQueues {
+ public:
+  PieceQueues(std::size_t pieces, int threads)
+      : pieces_(pieces), threads_(static_cast<std::size_t>(std::max(1, threads))), next_(threads_) {
+    for (std::size_t t = 0; t < threads_; ++t) next_[t].value.store(begin(t), std::memory_order_relaxed);
+  }
+  // body(piece) for the pieces this thread takes: its own block first, then the others'.
+  template <class Body>
+  void run(int thread, Body&& body) {
+    const auto own = static_cast<std::size_t>(thread);
+    for (std::size_t s = 0; s < threads_; ++s) {
+      const std::size_t t = (own + s) % threads_;
+      const std::size_t end = begin(t + 1);
+      for (std::size_t k = next_[t].value.fetch_add(1, std::memory_order_relaxed); k < end;
+           k = next_[t].value.fetch_add(1, std::memory_order_relaxed))
+        body(k);
+    }
+  }
+
+ private:
+  std::size_t begin(std::size_t t) const { return pieces_ * t / threads_; }
+  struct alignas(64) Counter {  // a cache line of its own
+    std::atomic<std::size_t> value{0};
+  };
+  std::size_t pieces_, threads_;
+  std::vector<Counter> next_;
+};
+
+// The items [first, last) of piece k when `n` items are cut into `pieces` pieces.
+inline std::size_t piece_begin(std::size_t n, std::size_t k, std::size_t pieces) { return n * k / pieces; }
+
 // body(i) for i in [0, n), in contiguous pieces over the threads when worth it.
 template <class Body>
 void parallel_for(std::size_t n, Body&& body, std::size_t min_items = 0) {
   if (worth_threads(n, min_items)) {
-    [[maybe_unused]] const int threads = thread_count();  // unused without OpenMP
-    [[maybe_unused]] const std::size_t piece = loop_piece(n, threads);
-    DEM_OMP(omp parallel for schedule(dynamic, piece) num_threads(threads))
-    for (std::size_t i = 0; i < n; ++i) body(i);
+    const int threads = thread_count();
+    const std::size_t pieces = std::min(n, static_cast<std::size_t>(threads) * kPiecesPerThread);
+    PieceQueues queues(pieces, threads);
+    DEM_OMP(omp parallel num_threads(threads))
+    queues.run(current_thread(), [&](std::size_t k) {
+      const std::size_t end = piece_begin(n, k + 1, pieces);
+      for (std::size_t i = piece_begin(n, k, pieces); i < end; ++i) body(i);
+    });
   } else {
     for (std::size_t i = 0; i < n; ++i) body(i);
   }

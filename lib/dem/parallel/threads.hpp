@@ -11,16 +11,19 @@ int available_cores();
 // Threads the parallel loops use from now on (at least 1; without OpenMP a no-op).
 void set_thread_count(int count);
 int thread_count();
+// The calling thread's number in its team (0 outside a parallel region, or without OpenMP).
+int current_thread();
 
 // The grain of the parallel loops: a loop over fewer items (particles, or pairs of a list) runs
-// on the calling thread. Waking a team of threads and joining it costs 3 to 13 us on this 2-core
-// VM (docs/performance.md, "Threads"), so a loop must hold tens of microseconds of work to gain:
-// the paper's bed (4096 particles, 12032 pairs, ~75 us per step on one thread) ran at 0.55x on
-// two threads against one at a grain of 4096 on a quiet machine, so it stays under the grain;
-// the 64^3 bed (262144 particles) is far above it. Both paths give the same bits, so the grain
-// changes speed only; tests lower it to run the threaded paths on small scenes. Process-wide,
-// like the thread count.
-constexpr std::size_t kDefaultParallelMinItems = 32768;
+// on the calling thread. Starting a team of threads and joining it costs microseconds, so a
+// loop must hold several microseconds of work to gain. With each thread keeping its own
+// particles (PieceQueues) and idle threads spinning a little (omp_wait_policy.hpp), the
+// paper's bed (4096 particles, 12032 pairs, ~60 us per step on one thread) runs at about 1.4x
+// one thread's speed on two at a grain of 1024 to 4096 (docs/performance.md, "Scaling"), so
+// the grain sits below it. Both paths give the same bits, so the grain changes speed only;
+// tests lower it to run the threaded paths on small scenes. Process-wide, like the thread
+// count.
+constexpr std::size_t kDefaultParallelMinItems = 2048;
 std::size_t parallel_min_items();
 void set_parallel_min_items(std::size_t items);
 
