@@ -405,6 +405,24 @@ TEST_CASE("dem run with reordering: snapshots and bond events in particle-id ord
                                  << " events in id order; last snapshot differs by " << worst << " m at most");
 }
 
+namespace {
+// `dem run` of `common` to `end` in one go, and to `half` then resumed to `end`: the two files
+// must be identical (test_restart's comparison), the first complete.
+void full_equals_split_and_resumed(const std::string& common, const std::string& end, const std::string& half,
+                                   const std::string& name) {
+  const fs::path full = scratch_file(name + "_full.h5"), split = scratch_file(name + "_split.h5");
+  const auto a = test::run_dem(common + " --set " + end + " --out " + test::shell_quote(full.string()));
+  REQUIRE_MESSAGE(a.status == 0, a.output);
+  const auto b = test::run_dem(common + " --set " + half + " --out " + test::shell_quote(split.string()));
+  REQUIRE_MESSAGE(b.status == 0, b.output);
+  const auto r = test::run_dem("run --resume " + test::shell_quote(split.string()) + " --quiet --set " + end);
+  REQUIRE_MESSAGE(r.status == 0, r.output);
+  const test::FileContent x = test::read_content(full), y = test::read_content(split);
+  CHECK(x.complete == 1);
+  test::check_identical(x, y);
+}
+}  // namespace
+
 // Point 3. As test_restart's "N steps equal N/2 steps resumed for N/2 more", with reordering
 // at every build: the checkpoint at the half holds the engine order then, the resumed run
 // adopts it, and the file is the uninterrupted run's byte for byte.
@@ -417,16 +435,7 @@ TEST_CASE("reordering on: N steps equal N/2 steps resumed for N/2 more, bit for 
                     "--set domain.y_length=8e-4 --set particles.agglomerate.centre_index=[4,4,4] --set "
                     "integrator.kind={} --set output.series_interval=1.25e-6 --set {} --set {}",
                     test::shell_quote(scene_file), kind, test::shell_quote(kReorderCells), test::shell_quote(kEveryBuild));
-    const fs::path full = scratch_file(std::string(kind) + "_full.h5"), split = scratch_file(std::string(kind) + "_split.h5");
-    const auto a = test::run_dem(common + " --set run.periods=0.004 --out " + test::shell_quote(full.string()));
-    REQUIRE_MESSAGE(a.status == 0, a.output);
-    const auto b = test::run_dem(common + " --set run.periods=0.002 --out " + test::shell_quote(split.string()));
-    REQUIRE_MESSAGE(b.status == 0, b.output);
-    const auto r = test::run_dem("run --resume " + test::shell_quote(split.string()) + " --quiet --set run.periods=0.004");
-    REQUIRE_MESSAGE(r.status == 0, r.output);
-    const test::FileContent x = test::read_content(full), y = test::read_content(split);
-    CHECK(x.complete == 1);
-    test::check_identical(x, y);
+    full_equals_split_and_resumed(common, "run.periods=0.004", "run.periods=0.002", std::string(kind));
   }
   // The settling bed at 0.2 m/s: a tenth of the particles cross into another cell by the
   // half, so the engine order in the checkpoint is not the one a fresh System of the scene
@@ -439,17 +448,7 @@ TEST_CASE("reordering on: N steps equal N/2 steps resumed for N/2 more, bit for 
         "run {} --quiet --force --set particles.lattice.speed=0.2 --set integrator.kind={} --set "
         "output.series_interval=5e-6 --set {} --set {}",
         test::shell_quote(settling_file), kind, test::shell_quote(kReorderCells), test::shell_quote(kEveryBuild));
-    const fs::path full = scratch_file(std::string(kind) + "_settling_full.h5");
-    const fs::path split = scratch_file(std::string(kind) + "_settling_split.h5");
-    const auto a = test::run_dem(common + " --set run.time=1.2e-4 --out " + test::shell_quote(full.string()));
-    REQUIRE_MESSAGE(a.status == 0, a.output);
-    const auto b = test::run_dem(common + " --set run.time=6e-5 --out " + test::shell_quote(split.string()));
-    REQUIRE_MESSAGE(b.status == 0, b.output);
-    const auto r = test::run_dem("run --resume " + test::shell_quote(split.string()) + " --quiet --set run.time=1.2e-4");
-    REQUIRE_MESSAGE(r.status == 0, r.output);
-    const test::FileContent x = test::read_content(full), y = test::read_content(split);
-    CHECK(x.complete == 1);
-    test::check_identical(x, y);
+    full_equals_split_and_resumed(common, "run.time=1.2e-4", "run.time=6e-5", std::string(kind) + "_settling");
   }
   const Scene settling = load("settling.toml", {"particles.lattice.speed=0.2", "run.time=6e-5", kReorderCells, kEveryBuild});
   const EndState half = run(settling, IntegratorKind::fixed);
@@ -476,9 +475,8 @@ TEST_CASE("reordering on: the same state at 1, 2 and 4 threads, bit for bit") {
       CAPTURE(scene->source_path);
       const EndState one = run(*scene, kind, 1);
       REQUIRE(one.reorders >= 2);
-      for (const int threads : {2}) {
-        CAPTURE(threads);
-        const EndState s = run(*scene, kind, threads);
+      {
+        const EndState s = run(*scene, kind, 2);
         CHECK(s.id == one.id);
         CHECK(s.position == one.position);
         CHECK(s.velocity == one.velocity);

@@ -352,7 +352,11 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   s.scene_name.c_str(), counts[c], counts[0], median(ratios),
                   *std::min_element(ratios.begin(), ratios.end()), *std::max_element(ratios.begin(), ratios.end()),
                   median(other.rates) / median(base.rates));
-      if (counts[0] == 1 && static_cast<std::size_t>(counts[c]) <= core_speeds.size()) {
+      const bool on_threads = base.system->particles().size() >= parallel_min_items();
+      if (!on_threads)
+        std::printf("  (the bed is under the grain of %zu items: every count ran it on one thread)\n",
+                    parallel_min_items());
+      if (on_threads && counts[0] == 1 && static_cast<std::size_t>(counts[c]) <= core_speeds.size()) {
         double fastest_sum = 0.0;
         for (int q = 0; q < counts[c]; ++q) fastest_sum += core_speeds[static_cast<std::size_t>(q)];
         std::printf("  ceiling on these cores: %.3f (the %d fastest cores' one-thread speeds over the %d-thread run's, "
