@@ -565,30 +565,27 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   // pair counts; each thread takes its own block of chunks first, then helps with the others'
   // (PieceQueues: the same particles stay in a core's cache from step to step, and a thread
   // whose core is taken by another process holds up the others by one chunk at most). A
-  // particle is owned by the chunk holding its row (a particle without a row: by the first
-  // chunk where it is some pair's j), and only its owner's thread writes its force and
-  // torque. In the serial loop, particle p receives its contributions (the pairs'
-  // reactions where it is j, its row's sum) in row order, that is: those of the chunks before
-  // its owner's, then its owner's, then those of the chunks after. So, per chunk c, in pair
-  // order while the rows are evaluated:
-  //  - a contribution to a particle of chunk c that gets none from an earlier chunk is added
-  //    at once (most of them: the chunks are slabs of cells, the others are near the cut);
-  //  - one to a particle of chunk c that does get some from an earlier chunk is kept, in
-  //    order, in c's own buffer;
-  //  - one to a particle of chunk d != c goes to buffer (c -> d), in order.
-  // After a barrier, chunk d adds, per particle in that order: the buffers (c -> d) for c < d
-  // in chunk order, its own buffer, then (c -> d) for c > d. A reaction is kept as its
-  // negation (f - F == f + (-F) exactly); a pair out of reach contributes nothing, as in the
+  // particle is owned by the first chunk that contributes to it (as its row or as a pair's
+  // j), and only its owner's thread writes its force and torque. In the serial loop, particle
+  // p receives its contributions (the pairs' reactions where it is j, its row's sum) in row
+  // order, that is: its owner's, in pair order, then those of the later chunks, chunk by
+  // chunk. So, per chunk c, in pair order while the rows are evaluated, a contribution to a
+  // particle that c owns is added at once (most of them: the chunks are slabs of cells), and
+  // one to a particle that an earlier chunk d owns goes to buffer (c -> d), in order. After a
+  // barrier, chunk d adds the buffers (c -> d) for c > d in chunk order. A reaction is kept as
+  // its negation (f - F == f + (-F) exactly); a pair out of reach contributes nothing, as in the
   // serial loop. Every force is the serial loop's, bit for bit, on any number of threads.
+  // (Until 2026-12-24 the owner was the chunk holding the particle's row, and a particle that
+  // an earlier chunk contributes to had all its contributions deferred: twice as many.)
   template <bool kSlowOnly>
   void accumulate_on_threads(ParticleArrays& particles, const PeriodicImages& images, double time_s, double dt,
                              int threads) {
     const std::size_t chunk_count = chunks_.size();
-    if (owners_stale_ || owner_chunks_ != chunk_count || owner_code_.size() != particles.size())
+    if (owners_stale_ || owner_chunks_ != chunk_count || owner_chunk_.size() != particles.size())
       build_owners(particles.size(), chunk_count);
     Vec3* f = particles.force.data();
     Vec3* torque = particles.torque.data();
-    const std::uint32_t* owner_code = owner_code_.data();
+    const std::uint32_t* owner_chunk = owner_chunk_.data();
     (void)threads;  // (without OpenMP)
     PieceQueues evaluation(chunk_count, threads), sums(chunk_count, threads);
     DEM_OMP(omp parallel num_threads(threads))
@@ -596,7 +593,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
       evaluation.run(current_thread(), [&](std::size_t chunk) {
         Deferred** cursor = &deferred_cursor_[chunk * chunk_count];
         for (std::size_t d = 0; d < chunk_count; ++d) cursor[d] = deferred_[chunk * chunk_count + d].entries.data();
-        OwnedRows out{f, torque, owner_code, cursor, static_cast<std::uint32_t>(chunk)};
+        OwnedRows out{f, torque, owner_chunk, cursor, static_cast<std::uint32_t>(chunk)};
         const std::size_t first = chunk_row_[chunk], last = chunk_row_[chunk + 1];
         PairChunk& notes = chunks_[chunk];
         if (uniform_sizes_)
@@ -610,8 +607,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
       });
       DEM_OMP(omp barrier)  // every buffer is written
       sums.run(current_thread(), [&](std::size_t chunk) {
-        for (std::size_t c = 0; c < chunk_count; ++c) {
-          // c < d, then d's own buffer (c == d), then c > d: chunk order.
+        for (std::size_t c = chunk + 1; c < chunk_count; ++c) {  // (c -> d) is empty for c <= d
           const DeferredBuffer& b = deferred_[c * chunk_count + chunk];
           for (std::size_t n = 0; n < b.used; ++n) {
             const Deferred& e = b.entries[n];
@@ -642,23 +638,20 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   };
   // Chunks of the list per thread (accumulate_on_threads).
   static constexpr std::size_t kChunksPerThread = 2;
-  // owner_code_[p]: p's owning chunk << 1 | 1 when an earlier chunk contributes to p.
-  static constexpr std::uint32_t kEarlierContribution = 1u;
-  // The pair loop's output on chunk `chunk` (accumulate_on_threads): deferred[d] is the
-  // buffer (chunk -> d), deferred[chunk] the chunk's own.
+  // The pair loop's output on chunk `chunk` (accumulate_on_threads).
   struct OwnedRows {
     Vec3* f;
     Vec3* torque;
-    const std::uint32_t* owner_code;
+    const std::uint32_t* owner_chunk;
     Deferred** cursor;  // cursor[d]: the next free entry of buffer (chunk -> d)
     std::uint32_t chunk;
     void add(std::uint32_t p, const Vec3& force, const Vec3& torque_p) {
-      const std::uint32_t code = owner_code[p];
-      if (code == chunk << 1) {
+      const std::uint32_t owner = owner_chunk[p];
+      if (owner == chunk) {
         f[p] += force;
         if constexpr (kSlip) torque[p] += torque_p;
       } else {
-        *cursor[code >> 1]++ = Deferred{p, force, torque_p};
+        *cursor[owner]++ = Deferred{p, force, torque_p};
       }
     }
     void pair(std::uint32_t, std::uint32_t j, const PairOutput& o) { add(j, -o.force_i, o.torque_j); }
@@ -681,27 +674,28 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
           std::lower_bound(list.row_begin.begin(), list.row_begin.end() - 1, first_pair) - list.row_begin.begin());
     }
     chunk_row_[chunk_count] = rows;
+    // The owner of a particle: the first chunk that contributes to it (as its row or as a j).
     constexpr std::uint32_t kUnowned = 0xffffffffu;
-    owner_code_.assign(particle_count, kUnowned);
-    for (std::size_t c = 0; c < chunk_count; ++c)
-      for (std::size_t r = chunk_row_[c]; r < chunk_row_[c + 1]; ++r)
-        owner_code_[list.row_particle[r]] = static_cast<std::uint32_t>(c) << 1;
+    owner_chunk_.assign(particle_count, kUnowned);
     for (std::size_t c = 0; c < chunk_count; ++c) {
-      const auto mine = static_cast<std::uint32_t>(c) << 1;
-      for (std::uint32_t k = list.row_begin[chunk_row_[c]]; k < list.row_begin[chunk_row_[c + 1]]; ++k) {
-        std::uint32_t& code = owner_code_[list.neighbor[k] & kNeighborIndexMask];
-        if (code == kUnowned) code = mine;                            // first seen as j here
-        else if ((code >> 1) > c) code |= kEarlierContribution;  // owned by a later chunk
+      const auto mine = static_cast<std::uint32_t>(c);
+      for (std::size_t r = chunk_row_[c]; r < chunk_row_[c + 1]; ++r) {
+        std::uint32_t& row_owner = owner_chunk_[list.row_particle[r]];
+        if (row_owner == kUnowned) row_owner = mine;
+        for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
+          std::uint32_t& owner = owner_chunk_[list.neighbor[k] & kNeighborIndexMask];
+          if (owner == kUnowned) owner = mine;
+        }
       }
     }
-    // Each buffer (c -> d) sized to the contributions of c's rows to particles of d != c
-    // or to particles of c that an earlier chunk contributes to (OwnedRows::add).
+    // Each buffer (c -> d) sized to the contributions of c's rows to particles that an
+    // earlier chunk d owns (OwnedRows::add).
     std::vector<std::size_t> sends(chunk_count * chunk_count, 0);
     for (std::size_t c = 0; c < chunk_count; ++c) {
-      const auto mine = static_cast<std::uint32_t>(c) << 1;
+      const auto mine = static_cast<std::uint32_t>(c);
       auto count = [&](std::uint32_t p) {
-        const std::uint32_t code = owner_code_[p];
-        if (code != mine) ++sends[c * chunk_count + (code >> 1)];
+        const std::uint32_t owner = owner_chunk_[p];
+        if (owner != mine) ++sends[c * chunk_count + owner];
       };
       for (std::size_t r = chunk_row_[c]; r < chunk_row_[c + 1]; ++r) {
         count(list.row_particle[r]);
@@ -738,7 +732,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   std::vector<std::size_t> chunk_row_;
   bool owners_stale_ = true;
   std::size_t owner_chunks_ = 0;
-  std::vector<std::uint32_t> owner_code_;
+  std::vector<std::uint32_t> owner_chunk_;  // per particle: the first chunk that contributes to it
   std::vector<DeferredBuffer> deferred_;  // buffer (c -> d) at c * chunks + d
   std::vector<Deferred*> deferred_cursor_;  // the pair loop's cursors into deferred_, alike
 };
