@@ -111,6 +111,10 @@ class BottomWallOf final : public BottomWall {
   // overlap (the first candidate of the largest, as one loop with '>' finds it) are taken
   // per block in candidate order, then over the blocks in block order: the same bits on any
   // number of threads (docs/performance.md, "Threads").
+  // A candidate costs a few nanoseconds when it does not touch the wall (most of them): the
+  // loop goes to the threads from 16 blocks on, so that the paper's bed (4 blocks) does not
+  // start a team for a microsecond of work (docs/performance.md, "Scaling, fourth round").
+  static constexpr std::size_t kWallMinBlocks = 16;
   void accumulate(ParticleArrays& particles, double time_s) override {
     const double z_wall = motion_->position(time_s);
     const double v_wall = motion_->velocity(time_s);
@@ -144,7 +148,7 @@ class BottomWallOf final : public BottomWall {
           block.worst_particle = i;
         }
       }
-    }, parallel_min_blocks());
+    }, std::max(kWallMinBlocks, parallel_min_blocks()));
     worst_overlap_m_ = 0.0;
     double total = 0.0;
     for (std::size_t b = 0; b < blocks; ++b) {
