@@ -206,6 +206,25 @@ TEST_CASE("the paper scene with friction (torques, slip histories) gives the sam
 
 // run.threads (docs/scene.md, [run]): an integer from 1 to kMaxThreadCount, not part of the
 // run: the resolved scene, which the output stores and --resume reads, omits it.
+// The default thread count honours OMP_NUM_THREADS (tools/test.sh sets it to 1 so that the
+// tests ctest runs at once do not share the cores between more threads than there are).
+TEST_CASE("the default thread count: OMP_NUM_THREADS when it holds a positive count, else every core") {
+  const char* saved = std::getenv("OMP_NUM_THREADS");
+  const std::string kept = saved ? saved : "";
+  auto with = [](const char* value) {
+    ::setenv("OMP_NUM_THREADS", value, 1);
+    return dem::default_thread_count();
+  };
+  CHECK(with("3") == 3);
+  CHECK(with("2,1") == 2);  // a list: its first level
+  CHECK(with("0") == dem::available_cores());
+  CHECK(with("many") == dem::available_cores());
+  CHECK(with("4x") == dem::available_cores());
+  ::unsetenv("OMP_NUM_THREADS");
+  CHECK(dem::default_thread_count() == dem::available_cores());
+  if (saved) ::setenv("OMP_NUM_THREADS", kept.c_str(), 1);
+}
+
 TEST_CASE("run.threads: read, checked, and left out of the resolved scene") {
   const std::string paper = std::string(DEM_SOURCE_DIR) + "/data/scenes/paper.toml";
   const Scene given = load_scene_file(paper, {"run.threads=3"});

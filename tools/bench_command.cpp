@@ -475,7 +475,7 @@ int particle_order(const BenchRequest& request, const Scene& paper, const Scene&
 int bench_command(const BenchRequest& request) {
   if (request.checksum_cost) return checksum_cost(request);
   if (request.vec3_vs_eigen) return bench_vec3_vs_eigen(request);
-  set_thread_count(request.threads.empty() ? available_cores() : request.threads.front());
+  set_thread_count(request.threads.empty() ? default_thread_count() : request.threads.front());
   if (request.grain > 0) set_parallel_min_items(request.grain);
   Scene paper, large;
   try {

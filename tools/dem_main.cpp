@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::NonNegativeNumber)->type_name("SECONDS");
   run_cmd->add_flag("--quiet", quiet, "No progress line and no batch log on stdout");
   run_cmd->add_option("--threads", run.threads,
-                      "Threads of this process (default: the scene's run.threads, else all cores); results do not "
+                      "Threads of this process (default: the scene's run.threads, else OMP_NUM_THREADS, else all cores); results do not "
                       "depend on it, bit for bit")
       ->check(CLI::Range(1, dem::kMaxThreadCount))->type_name("N");
 
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(1ull, 1000000000ull));
   bench_cmd->add_flag("--no-large", small_only, "Skip the 64 x 64 x 64 bed");
   bench_cmd->add_option("--threads", bench.threads,
-                        "Threads (default: all cores); a list (1,2): the paper scene and the 64^3 bed at each count, "
+                        "Threads (default: OMP_NUM_THREADS, else all cores); a list (1,2): the paper scene and the 64^3 bed at each count, "
                         "windows interleaved, with the speed ratios to the first")
       ->delimiter(',')->check(CLI::Range(1, dem::kMaxThreadCount))->type_name("N[,N...]");
   bench_cmd->add_option("--grain", bench.grain,

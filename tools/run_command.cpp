@@ -150,10 +150,10 @@ int run_command(const RunRequest& request) {
     }
     return true;
   };
-  // The process's threads: --threads, else the scene's run.threads, else all cores. Not
+  // The process's threads: --threads, else the scene's run.threads, else OMP_NUM_THREADS, else all cores. Not
   // part of the run (results do not depend on it): neither stored nor checked at resume.
   auto use_threads = [&](const Scene& s) {
-    set_thread_count(request.threads > 0 ? request.threads : s.threads.value_or(available_cores()));
+    set_thread_count(request.threads > 0 ? request.threads : s.threads.value_or(default_thread_count()));
   };
   auto log_path_usable = [&] {
     if (request.log_path.empty()) return true;

@@ -12,6 +12,10 @@ dem_install_dependencies
 # run's length (default 60 s; tools/fuzz.sh alone runs 600 s).
 mode=${1:-all}
 case "$mode" in all|--release|--sanitize|--fuzz) ;; *) echo "usage: tools/test.sh [--release|--sanitize|--fuzz]" >&2; exit 2 ;; esac
+# ctest runs as many tests at once as there are cores, so each test's dem uses one thread
+# unless the test asks for more (the tests of threads do): OMP_NUM_THREADS=1 (dem's default
+# thread count honours it, lib/dem/parallel/threads.hpp).
+export OMP_NUM_THREADS=1
 if [ "$mode" = all ] || [ "$mode" = --release ]; then
   dem_build build Release -DDEM_WERROR=ON
   ctest --test-dir build --output-on-failure --parallel "$(nproc)"

@@ -482,7 +482,7 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
   };
   if (worth_threads(n)) {
     const int threads = thread_count();
-    const std::size_t pieces = std::min(n, static_cast<std::size_t>(threads) * kPiecesPerThread);
+    const std::size_t pieces = loop_pieces(n, threads);
     PieceQueues queues(pieces, threads);
     DEM_OMP(omp parallel num_threads(threads) reduction(max : worst) reduction(| : non_finite))
     queues.run(current_thread(), [&](std::size_t piece) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdlib>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -15,6 +16,15 @@ int available_cores() {
 #else
   return 1;
 #endif
+}
+
+int default_thread_count() {
+  if (const char* value = std::getenv("OMP_NUM_THREADS")) {
+    char* end = nullptr;
+    const long n = std::strtol(value, &end, 10);
+    if (end != value && n >= 1 && n <= 1024 && (*end == '\0' || *end == ',')) return static_cast<int>(n);
+  }
+  return available_cores();
 }
 
 void set_thread_count(int count) {

@@ -31,11 +31,12 @@ inline bool worth_threads(std::size_t items, std::size_t min_items = 0) {
   return items >= (min_items > 0 ? min_items : parallel_min_items()) && thread_count() > 1;
 }
 
-// The pieces a loop over `n` items is cut into on `threads` threads: kPiecesPerThread per
-// thread. Which thread works on an item changes nothing in the results.
+// The number of pieces a loop over `n` items is cut into on `threads` threads:
+// kPiecesPerThread per thread (fewer for a loop of fewer items). Which thread works on an
+// item changes nothing in the results.
 constexpr std::size_t kPiecesPerThread = 4;
-inline std::size_t loop_piece(std::size_t n, int threads) {
-  return std::max<std::size_t>(1, n / (static_cast<std::size_t>(threads) * kPiecesPerThread));
+inline std::size_t loop_pieces(std::size_t n, int threads) {
+  return std::min(n, static_cast<std::size_t>(threads) * kPiecesPerThread);
 }
 
 // Pieces [0, pieces) dealt to a team of `threads` threads, each first taking, in order, the
@@ -83,7 +84,7 @@ template <class Body>
 void parallel_for(std::size_t n, Body&& body, std::size_t min_items = 0) {
   if (worth_threads(n, min_items)) {
     const int threads = thread_count();
-    const std::size_t pieces = std::min(n, static_cast<std::size_t>(threads) * kPiecesPerThread);
+    const std::size_t pieces = loop_pieces(n, threads);
     PieceQueues queues(pieces, threads);
     DEM_OMP(omp parallel num_threads(threads))
     queues.run(current_thread(), [&](std::size_t k) {

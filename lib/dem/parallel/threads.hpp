@@ -8,6 +8,10 @@ namespace dem {
 
 // Cores this process may use (1 without OpenMP).
 int available_cores();
+// The thread count of a run that does not choose one: OMP_NUM_THREADS when it is set to a
+// positive number (its first, for a list), else available_cores(). tools/test.sh sets it to 1,
+// since ctest runs as many tests at once as there are cores; tests of threads ask for theirs.
+int default_thread_count();
 // Threads the parallel loops use from now on (at least 1; without OpenMP a no-op).
 void set_thread_count(int count);
 int thread_count();
@@ -18,9 +22,9 @@ int current_thread();
 // on the calling thread. Starting a team of threads and joining it costs microseconds, so a
 // loop must hold several microseconds of work to gain. With each thread keeping its own
 // particles (PieceQueues) and idle threads spinning a little (omp_wait_policy.hpp), the
-// paper's bed (4096 particles, 12032 pairs, ~60 us per step on one thread) runs at about 1.4x
-// one thread's speed on two at a grain of 1024 to 4096 (docs/performance.md, "Scaling"), so
-// the grain sits below it. Both paths give the same bits, so the grain changes speed only;
+// paper's bed (4096 particles, 12032 pairs, ~60 us per step on one thread) ran at 1.33 to 1.44x
+// one thread's speed on two at grains of 1024 to 4096, 1.5 to 1.6x after later changes
+// (docs/performance.md, "Scaling, fourth round"), so the grain sits below it. Both paths give the same bits, so the grain changes speed only;
 // tests lower it to run the threaded paths on small scenes. Process-wide, like the thread
 // count.
 constexpr std::size_t kDefaultParallelMinItems = 2048;
