@@ -13,16 +13,16 @@ dem_install_dependencies
 mode=${1:-all}
 case "$mode" in all|--release|--sanitize|--fuzz) ;; *) echo "usage: tools/test.sh [--release|--sanitize|--fuzz]" >&2; exit 2 ;; esac
 # ctest runs as many tests at once as there are cores, so each test's dem uses one thread
-# unless the test asks for more (the tests of threads do): OMP_NUM_THREADS=1 (dem's default
-# thread count honours it, lib/dem/parallel/threads.hpp).
-export OMP_NUM_THREADS=1
+# unless the test asks for more (the tests of threads do): OMP_NUM_THREADS=1 for ctest only
+# (dem's default thread count honours it, lib/dem/parallel/threads.hpp; so does nproc, which
+# is why it is not exported: the builds and the count of tests at once must see every core).
 if [ "$mode" = all ] || [ "$mode" = --release ]; then
   dem_build build Release -DDEM_WERROR=ON
-  ctest --test-dir build --output-on-failure --parallel "$(nproc)"
+  OMP_NUM_THREADS=1 ctest --test-dir build --output-on-failure --parallel "$(nproc)"
 fi
 if [ "$mode" = all ] || [ "$mode" = --sanitize ]; then
   dem_build build-sanitize Debug -DDEM_SANITIZE=ON -DDEM_WERROR=ON
-  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  OMP_NUM_THREADS=1 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir build-sanitize --output-on-failure --parallel "$(nproc)"
 fi
 if [ "$mode" = all ] || [ "$mode" = --fuzz ]; then
