@@ -204,8 +204,6 @@ TEST_CASE("the paper scene with friction (torques, slip histories) gives the sam
   }
 }
 
-// run.threads (docs/scene.md, [run]): an integer from 1 to kMaxThreadCount, not part of the
-// run: the resolved scene, which the output stores and --resume reads, omits it.
 // The default thread count honours OMP_NUM_THREADS (tools/test.sh sets it to 1 so that the
 // tests ctest runs at once do not share the cores between more threads than there are).
 TEST_CASE("the default thread count: OMP_NUM_THREADS when it holds a positive count, else every core") {
@@ -225,6 +223,8 @@ TEST_CASE("the default thread count: OMP_NUM_THREADS when it holds a positive co
   if (saved) ::setenv("OMP_NUM_THREADS", kept.c_str(), 1);
 }
 
+// run.threads (docs/scene.md, [run]): an integer from 1 to kMaxThreadCount, not part of the
+// run: the resolved scene, which the output stores and --resume reads, omits it.
 TEST_CASE("run.threads: read, checked, and left out of the resolved scene") {
   const std::string paper = std::string(DEM_SOURCE_DIR) + "/data/scenes/paper.toml";
   const Scene given = load_scene_file(paper, {"run.threads=3"});

@@ -1,5 +1,7 @@
 #include "dem/parallel/threads.hpp"
 
+#include "dem/parallel/parallel_for.hpp"  // kMaxThreadCount
+
 #include <algorithm>
 #include <atomic>
 #include <cstdlib>
@@ -22,7 +24,7 @@ int default_thread_count() {
   if (const char* value = std::getenv("OMP_NUM_THREADS")) {
     char* end = nullptr;
     const long n = std::strtol(value, &end, 10);
-    if (end != value && n >= 1 && n <= 1024 && (*end == '\0' || *end == ',')) return static_cast<int>(n);
+    if (end != value && n >= 1 && n <= kMaxThreadCount && (*end == '\0' || *end == ',')) return static_cast<int>(n);
   }
   return available_cores();
 }

@@ -22,11 +22,11 @@ int current_thread();
 // on the calling thread. Starting a team of threads and joining it costs microseconds, so a
 // loop must hold several microseconds of work to gain. With each thread keeping its own
 // particles (PieceQueues) and idle threads spinning a little (omp_wait_policy.hpp), the
-// paper's bed (4096 particles, 12032 pairs, ~60 us per step on one thread) ran at 1.33 to 1.44x
-// one thread's speed on two at grains of 1024 to 4096, 1.5 to 1.6x after later changes
-// (docs/performance.md, "Scaling, fourth round"), so the grain sits below it. Both paths give the same bits, so the grain changes speed only;
-// tests lower it to run the threaded paths on small scenes. Process-wide, like the thread
-// count.
+// paper's bed (4096 particles, 12032 pairs, ~60 us per step on one thread) ran at 1.33 to
+// 1.44x one thread's speed on two at grains of 1024 to 4096, 1.5 to 1.6x after later changes
+// (docs/performance.md, "Scaling, fourth round"), so the grain sits below it. Both paths give
+// the same bits, so the grain changes speed only; tests lower it to run the threaded paths on
+// small scenes. Process-wide, like the thread count.
 constexpr std::size_t kDefaultParallelMinItems = 2048;
 std::size_t parallel_min_items();
 void set_parallel_min_items(std::size_t items);
