@@ -73,7 +73,7 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
     return static_cast<std::uint32_t>(slot_of_[i]);
   };
   for (BondingPairTerm* term : system.fast_group()) {
-    const auto& states = term->bond_states();
+    auto& states = term->bond_states();
     for_each_listed_pair(*term->list(), particles.position.data(), system.images(), [&](const ListedPair& pair) {
       const HertzJkr law = term->normal_law_of(pair.i, pair.j, particles);
       const double range = law.zero_load_overlap() - law.rupture_overlap();
@@ -87,7 +87,7 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
         active = gap <= 2.0 * closing * interval_s + range;
       }
       if (active) {
-        pairs_.push_back({term, law, pair.k, slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
+        pairs_.push_back({law, &states[pair.k], slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
         jkr_range_m_ = std::min(jkr_range_m_, range);
       }
     });
@@ -98,7 +98,7 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<
                                   std::vector<Vec3>& a) const {
   std::fill(a.begin(), a.end(), Vec3{});
   for (const ActivePair& p : pairs_) {
-    if (!p.term->bond_states()[p.k].bonded) continue;
+    if (!p.state->bonded) continue;
     const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
     const double r = norm(d);
     const Vec3 n = d * (1.0 / r);
@@ -113,7 +113,7 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<
 JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, double overlap_before,
                                                       double overlap_after) const {
   const HertzJkr& law = p.law;
-  if (p.term->bond_states()[p.k].bonded)
+  if (p.state->bonded)
     return overlap_before >= law.rupture_overlap() && overlap_after < law.rupture_overlap() ? EventKind::rupture
                                                                                               : EventKind::none;
   return !law.touches(overlap_before) && law.touches(overlap_after) ? EventKind::touch : EventKind::none;
@@ -178,7 +178,7 @@ double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vect
   const double resolution_limit = 0.9 * 0.25 * jkr_range_m_;
   for (const ActivePair& p : pairs_) {
     const double rate = -normal_velocity(p, x, v);  // d overlap / dt
-    if (!p.term->bond_states()[p.k].bonded) {
+    if (!p.state->bonded) {
       if (rate > 0.0) step = std::min(step, resolution_limit / rate);
       continue;
     }
@@ -224,7 +224,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
 
   // Apply the bond transitions that hold at time t (state conditions, not crossings).
   auto record = [&](const ActivePair& p, double t, graph::BondEventKind kind) {
-    auto& state = p.term->bond_states()[p.k];
+    auto& state = *p.state;
     const double overlap_m = overlap(p, x_);
     state.bonded = kind == graph::BondEventKind::formed;
     state.max_overlap_m = std::max(0.0, overlap_m);
@@ -237,7 +237,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
       const HertzJkr& law = p.law;
-      const bool bonded = p.term->bond_states()[p.k].bonded;
+      const bool bonded = p.state->bonded;
       if (!bonded && law.touches(overlap_now_[q])) {
         record(p, t, graph::BondEventKind::formed);
         changed = true;
@@ -358,8 +358,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
       const ActivePair& p = pairs_[q];
-      record(p, at(t), p.term->bond_states()[p.k].bonded ? graph::BondEventKind::ruptured
-                                                            : graph::BondEventKind::formed);
+      record(p, at(t), p.state->bonded ? graph::BondEventKind::ruptured : graph::BondEventKind::formed);
       changed = true;
     }
     changed |= apply_state_conditions(at(t));
@@ -373,7 +372,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     // Loading history of the bonds, and the overlap bound.
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
-      auto& state = p.term->bond_states()[p.k];
+      auto& state = *p.state;
       const double cd = p.law.contact_distance();
       if (overlap_now_[q] > System::kOverlapLimitFraction * cd) {
         throw NumericalError(fmt::format("overlap of particles {} and {} reached {:.4g} m ({:.3g} of the contact "

@@ -74,12 +74,11 @@ class JkrSubstepper {
 
  private:
   struct ActivePair {
-    BondingPairTerm* term;
-    HertzJkr law;          // the pair's own normal law
-    std::uint32_t k;       // index into the term's list and states
-    std::uint32_t slot_i;  // indices into the slot arrays
+    HertzJkr law;              // the pair's own normal law
+    HertzJkr::History* state;  // its entry in the term's bond_states() (which do not move within an interval)
+    std::uint32_t slot_i;      // indices into the slot arrays
     std::uint32_t slot_j;
-    Vec3 image;            // periodic shift of j
+    Vec3 image;                // periodic shift of j
   };
   enum class EventKind : unsigned char { none, touch, rupture };
 
