@@ -94,19 +94,36 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
   }
 }
 
-void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v,
-                                  std::vector<Vec3>& a) const {
-  std::fill(a.begin(), a.end(), Vec3{});
-  for (const ActivePair& p : pairs_) {
-    if (!p.state->bonded) continue;
+// In stages over all active pairs (an unbonded one is evaluated too and its force dropped),
+// so that the law's arithmetic outside its one cube root runs as vector code: the same
+// operations on the same values as HertzJkr::bonded_force, so the same results.
+void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a) {
+  const std::size_t count = pairs_.size();
+  unit_.resize(count);
+  pair_overlap_.resize(count);
+  pair_rate_.resize(count);
+  root_.resize(count);
+  pair_force_.resize(count);
+  for (std::size_t q = 0; q < count; ++q) {
+    const ActivePair& p = pairs_[q];
     const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
     const double r = norm(d);
     const Vec3 n = d * (1.0 / r);
-    const HertzJkr& law = p.law;
-    const double overlap_m = law.contact_distance() - r;
-    const double force = law.bonded_force(overlap_m, dot(v[p.slot_i] - v[p.slot_j], n));
-    a[p.slot_i] += n * (force * inverse_mass_[p.slot_i]);
-    a[p.slot_j] -= n * (force * inverse_mass_[p.slot_j]);
+    unit_[q] = n;
+    pair_overlap_[q] = p.law.contact_distance() - r;
+    pair_rate_[q] = dot(v[p.slot_i] - v[p.slot_j], n);
+  }
+  for (std::size_t q = 0; q < count; ++q) root_[q] = pairs_[q].law.cube_of_resolvent_root(pair_overlap_[q]);
+  for (std::size_t q = 0; q < count; ++q) root_[q] = std::cbrt(root_[q]);
+  for (std::size_t q = 0; q < count; ++q)
+    pair_force_[q] = pairs_[q].law.bonded_force_from_root(pair_overlap_[q], root_[q], pair_rate_[q]);
+  std::fill(a.begin(), a.end(), Vec3{});
+  for (std::size_t q = 0; q < count; ++q) {
+    const ActivePair& p = pairs_[q];
+    if (!p.state->bonded) continue;
+    const double force = pair_force_[q];
+    a[p.slot_i] += unit_[q] * (force * inverse_mass_[p.slot_i]);
+    a[p.slot_j] -= unit_[q] * (force * inverse_mass_[p.slot_j]);
   }
 }
 

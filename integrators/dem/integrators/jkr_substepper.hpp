@@ -83,7 +83,7 @@ class JkrSubstepper {
   enum class EventKind : unsigned char { none, touch, rupture };
 
   void collect_active_pairs(System& system, double interval_s);
-  void accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a) const;
+  void accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a);
   double overlap(const ActivePair& p, const std::vector<Vec3>& x) const;
   double normal_velocity(const ActivePair& p, const std::vector<Vec3>& x, const std::vector<Vec3>& v) const;
   EventKind event_between(const ActivePair& p, double overlap_before, double overlap_after) const;
@@ -108,6 +108,10 @@ class JkrSubstepper {
   std::vector<std::pair<std::size_t, double>> located_;  // (pair, event time in the step)
   std::vector<std::size_t> event_pairs_;
   std::vector<double> jerk_bound_;  // by slot: the orbit bound sum k_max v_max / m_i
+  // accelerations()' stages, by pair: unit vector j -> i, overlap, normal velocity, the cube
+  // root in the contact radius, force.
+  std::vector<Vec3> unit_;
+  std::vector<double> pair_overlap_, pair_rate_, root_, pair_force_;
   double jkr_range_m_ = 0.0;
 };
 

@@ -121,9 +121,17 @@ class HertzJkr {
   // a(delta) on the stable branch (a >= a at the fixed-grip limit), closed form. Overlaps
   // below the fixed-grip limit (where no contact exists) return the limit's radius.
   double contact_radius(double overlap_m) const {
+    return contact_radius_from_root(overlap_m, std::cbrt(cube_of_resolvent_root(overlap_m)));
+  }
+  // contact_radius in two stages around its one cube root, u = cbrt(cube_of_resolvent_root),
+  // so that a loop over many pairs can run the stages without the libm call as vector code.
+  double cube_of_resolvent_root(double overlap_m) const {
     const double big_delta = overlap_m / overlap_scale_m_;
     const double discriminant = std::max(0.0, 1.0 / 16.0 + big_delta * big_delta * big_delta / 27.0);
-    const double u = std::cbrt(0.25 + std::sqrt(discriminant));
+    return 0.25 + std::sqrt(discriminant);
+  }
+  double contact_radius_from_root(double overlap_m, double u) const {
+    const double big_delta = overlap_m / overlap_scale_m_;
     const double v = -big_delta / (3.0 * u);
     const double y = 0.5 / (u * u - u * v + v * v);  // root of y^3 + Delta y - 1/2 = 0
     const double s = std::sqrt(2.0 * y);
@@ -206,7 +214,11 @@ class HertzJkr {
   // The force of a bonded pair (elastic plus damping), without touching any state: for
   // integrators that locate the bond events themselves.
   double bonded_force(double overlap_m, double normal_velocity_m_per_s) const {
-    const double a = contact_radius(overlap_m);
+    return bonded_force_from_root(overlap_m, std::cbrt(cube_of_resolvent_root(overlap_m)), normal_velocity_m_per_s);
+  }
+  // The same with the cube root u of contact_radius given.
+  double bonded_force_from_root(double overlap_m, double u, double normal_velocity_m_per_s) const {
+    const double a = contact_radius_from_root(overlap_m, u);
     return elastic_force_at_radius(a) - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s;
   }
   // Bonded: the force and, for friction, |F_elastic + 2 F_c| (LAMMPS pair granular's JKR load).
