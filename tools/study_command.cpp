@@ -9,7 +9,10 @@
 // Ladders: fixed dt = t_c/25 ... t_c/3200; multirate and hybrid at tolerance 1e-2 ... 1e-7
 // (macro step t_c/50), and multirate at macro steps t_c/50, t_c/60, t_c/100 ... t_c/800 (tolerance 1e-8),
 // with the observed order of the first-rupture time in the macro step; and multirate at
-// t_c/55, t_c/60, t_c/70 at the default tolerance 1e-6.
+// t_c/55, t_c/57, t_c/58, t_c/60, t_c/70 at the default tolerance 1e-6. A bed run shorter than
+// kRepeatBelowSeconds is timed kShortRunTimings times (the median is its time): the short adaptive
+// runs are what the long fixed ones are divided by, and one timing of a 1 s run on a shared
+// machine can be off by a third.
 // (c) A granular gas over the vibrating wall (data/scenes/granular_gas.toml): COM and
 //     granular temperature against a fixed run at t_c/400, for fixed, multirate and hybrid.
 // Writes docs/work_precision.md, docs/work_precision.csv and (through
@@ -29,6 +32,7 @@
 #include "commands.hpp"
 #include "dem/contact/pair_models.hpp"
 #include "dem/integrators/integrator.hpp"
+#include "dem/parallel/threads.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
 #include "mpi_ranks.hpp"
@@ -67,7 +71,9 @@ std::vector<Setting> ladder(bool quick) {
   // Macro steps near the finest fixed run's accuracy at the default tolerance (1e-6): the
   // first-rupture error does not depend on the tolerance (the bed's linear contacts set it),
   // the cost does (the JKR sub-steps), so these find what a user would run.
-  for (int k : {55, 60, 70}) s.push_back({"multirate", fmt::format("t_c/{} tol 1e-6", k), kContactTime / k, 1e-6});
+  // (t_c/57, t_c/58: where the second-order fit puts the finest fixed run's accuracy.)
+  for (int k : {55, 57, 58, 60, 70})
+    s.push_back({"multirate", fmt::format("t_c/{} tol 1e-6", k), kContactTime / k, 1e-6});
   return s;
 }
 
@@ -152,6 +158,9 @@ struct BedResult {
   double com_over_d = 0.0;
   double seconds = 0.0;
 };
+
+constexpr double kRepeatBelowSeconds = 10.0;
+constexpr std::size_t kShortRunTimings = 3;
 
 BedResult run_bed(const Setting& setting, const std::string& scene_path) {
   Scene scene = load_scene_file(scene_path, {"vibration.phi=17", "run.periods=0.05"});
@@ -286,7 +295,24 @@ int study_command(const StudyRequest& request) {
   std::vector<BedResult> bed;
   for (const Setting& s : settings) {
     bed.push_back(run_bed(s, request.scene_path));
-    const BedResult& r = bed.back();
+    BedResult& r = bed.back();
+    if (r.seconds < kRepeatBelowSeconds) {
+      std::vector<double> timings{r.seconds};
+      while (timings.size() < kShortRunTimings) {
+        const BedResult again = run_bed(s, request.scene_path);
+        // The runs are deterministic: a repeat that differs is a fault, not noise.
+        if (again.events != r.events || again.first_rupture_s != r.first_rupture_s ||
+            again.com_over_d != r.com_over_d) {
+          std::fprintf(stderr, "dem study work-precision: (b) %s %s gave other results when repeated "
+                               "(first rupture %.12e s, then %.12e s)\n",
+                       s.integrator.c_str(), s.label.c_str(), r.first_rupture_s, again.first_rupture_s);
+          return 1;
+        }
+        timings.push_back(again.seconds);
+      }
+      std::sort(timings.begin(), timings.end());
+      r.seconds = timings[timings.size() / 2];
+    }
     std::printf("  (b) %-10s %-18s events %zu  first rupture %.9e s  dissipated %.6e J  COM %.9f d  %.2f s\n",
                 s.integrator.c_str(), s.label.c_str(), r.events, r.first_rupture_s, r.dissipated_j, r.com_over_d,
                 r.seconds);
@@ -373,7 +399,9 @@ int study_command(const StudyRequest& request) {
           "What accuracy costs in time, for each integrator. Produced by\n\n"
           "    build/tools/dem study work-precision --docs docs" << (request.quick ? " --quick" : "") << "\n\n"
           "on this machine (2-core shared VM: wall times are indicative, ratios within this one run are what "
-          "count). The plot, `work_precision.png`, shows each integrator's error against its wall time; the raw "
+          "count), "
+       << fmt::format("{} thread{}", thread_count(), thread_count() == 1 ? "" : "s")
+       << " (`OMP_NUM_THREADS`). The plot, `work_precision.png`, shows each integrator's error against its wall time; the raw "
           "figures are in `work_precision.csv`.\n\n";
     md << "## (a) The ARKODE problem set\n\n"
           "Against ARKODE (ERKStep, order 8, rtol 1e-10, every contact event a located root; "
@@ -391,8 +419,11 @@ int study_command(const StudyRequest& request) {
        << "Against the finest run of the ladder (multirate " << finest->setting.label << ": " << finest->events << " bond events after t = 0, "
        << fmt::format("first rupture at {:.9e} s, {:.6e} J dissipated, COM {:.9f} d", finest->first_rupture_s,
                       finest->dissipated_j, finest->com_over_d)
-       << "). Many-body trajectories are chaotic, so these are early-time observables.\n\n"
-          "Event state: the worst |overlap recorded at a bond event - the event's criterion| / L over the events "
+       << "). Many-body trajectories are chaotic, so these are early-time observables. "
+       << fmt::format("Wall s: a run shorter than {:.0f} s is timed {} times, and the median is given (the "
+                      "repeats' results are checked to be the same).\n\n",
+                      kRepeatBelowSeconds, kShortRunTimings)
+       << "Event state: the worst |overlap recorded at a bond event - the event's criterion| / L over the events "
           "after t = 0 (touch at overlap 0, rupture at the rupture overlap -9.857e-10 m; L = 3.47e-9 m, the JKR "
           "range): how far past its criterion the event log says each bond event happened.\n\n"
           "| integrator | setting | wall s | event count error | first-rupture error (s) | event state error (of L) | dissipated energy error (rel.) | COM error (d) |\n"
