@@ -142,6 +142,10 @@ add_test(NAME study_breakage_check
                  ${DEM_BREAKAGE_SERIAL_DIR})
 # After the resume, which rewrites the kinetics files in the same folder.
 set_tests_properties(study_breakage_check PROPERTIES FIXTURES_REQUIRED breakage_study DEPENDS study_breakage_resume)
+# Each run's threads in one process: OMP_NUM_THREADS, else the cores shared over --jobs runs.
+add_test(NAME study_breakage_threads
+         COMMAND ${DEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/check_study_threads.py $<TARGET_FILE:dem>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/study_threads)
 # Under MPI (docs/breakage.md, "Under MPI"; tests/check_study_mpi.py): the same reduced study,
 # with its report, in one process and under `mpirun --oversubscribe -n 2` gives the same files
 # (byte for byte but the wall-clock fields); and a run that fails on rank 1 (phi = 1e6: the wall

@@ -459,9 +459,13 @@ int run_study(const BreakageStudyRequest& request, const MpiRanks& ranks) {
   const std::vector<RunSpec> runs = plan(request);
   // Runs at once on this rank, and each run's threads: under MPI one run at a time with all of
   // the rank's cores unless --jobs is given (docs/breakage.md, "Under MPI"); in one process,
-  // --jobs runs and the thread count left as it is.
+  // --jobs runs (default: one per core). Each run gets OMP_NUM_THREADS threads when it is set,
+  // else its share of the cores, so that runs at once do not oversubscribe them (with two runs
+  // of two threads each on two cores the study took 1.7 times as long).
   const unsigned jobs = ranks.joined() && !request.jobs_given ? 1u : request.jobs;
-  const int threads_per_run = std::max(1, ranks.cores() / static_cast<int>(jobs));
+  const int threads_per_run = requested_thread_count() > 0
+                                  ? requested_thread_count()
+                                  : std::max(1, ranks.cores() / static_cast<int>(jobs));
   const unsigned jobs_of_all_ranks = jobs * static_cast<unsigned>(ranks.size());
 
   // 0. Bad input is found before any work.
@@ -583,7 +587,8 @@ int run_study(const BreakageStudyRequest& request, const MpiRanks& ranks) {
                   runs.size(), runs.size() - todo, todo, ranks.size(), jobs, threads_per_run,
                   threads_per_run == 1 ? "" : "s");
     else
-      std::printf("%zu runs: %zu done before, %zu to run on %u threads\n", runs.size(), runs.size() - todo, todo, jobs);
+      std::printf("%zu runs: %zu done before, %zu to run, %u at once, %d thread%s per run\n", runs.size(),
+                  runs.size() - todo, todo, jobs, threads_per_run, threads_per_run == 1 ? "" : "s");
   }
   std::fflush(stdout);
 
@@ -595,9 +600,8 @@ int run_study(const BreakageStudyRequest& request, const MpiRanks& ranks) {
   on_threads(mine.size(), jobs, [&](std::size_t n) {
     const std::size_t k = mine[n];
     const RunSpec& run = runs[k];
+    set_thread_count(threads_per_run);  // this run thread's own OpenMP threads (the count is per thread)
     if (ranks.joined()) {
-      // Each run thread's own OpenMP threads (the count is per thread).
-      set_thread_count(threads_per_run);
       const std::lock_guard<std::mutex> lock(print);
       std::printf("%s: starts %s\n", ranks.label().c_str(), run.id().c_str());
       std::fflush(stdout);

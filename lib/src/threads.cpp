@@ -20,13 +20,18 @@ int available_cores() {
 #endif
 }
 
-int default_thread_count() {
+int requested_thread_count() {
   if (const char* value = std::getenv("OMP_NUM_THREADS")) {
     char* end = nullptr;
     const long n = std::strtol(value, &end, 10);
     if (end != value && n >= 1 && n <= kMaxThreadCount && (*end == '\0' || *end == ',')) return static_cast<int>(n);
   }
-  return available_cores();
+  return 0;
+}
+
+int default_thread_count() {
+  const int requested = requested_thread_count();
+  return requested > 0 ? requested : available_cores();
 }
 
 void set_thread_count(int count) {

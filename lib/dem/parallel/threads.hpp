@@ -12,6 +12,8 @@ int available_cores();
 // positive number (its first, for a list), else available_cores(). tools/test.sh sets it to 1,
 // since ctest runs as many tests at once as there are cores; tests of threads ask for theirs.
 int default_thread_count();
+// OMP_NUM_THREADS when it is set to a positive number (its first, for a list), else 0.
+int requested_thread_count();
 // Threads the parallel loops use from now on (at least 1; without OpenMP a no-op).
 void set_thread_count(int count);
 int thread_count();
