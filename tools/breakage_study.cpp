@@ -516,7 +516,8 @@ int run_study(const BreakageStudyRequest& request, const MpiRanks& ranks) {
       const fs::path target = prepared_file(out, seed);
       const fs::path partial = target.string() + ".partial.h5";
       std::vector<std::string> argv = {fs::read_symlink("/proc/self/exe").string(), "run", request.settling_scene,
-                                       "--quiet", "--force", "--out", partial.string(), "--set",
+                                       "--quiet", "--force", "--out", partial.string(), "--threads",
+                                       std::to_string(threads_per_run), "--set",
                                        fmt::format("particles.lattice.seed={}", seed)};
       for (const std::string& o : request.settling_overrides) {
         argv.push_back("--set");
