@@ -352,7 +352,12 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   s.scene_name.c_str(), counts[c], counts[0], median(ratios),
                   *std::min_element(ratios.begin(), ratios.end()), *std::max_element(ratios.begin(), ratios.end()),
                   median(other.rates) / median(base.rates));
-      const bool on_threads = base.system->particles().size() >= parallel_min_items();
+      // On the threads when some loop is at the grain: the particle loops count particles, the
+      // pair loop a list's pairs (worth_threads, dem/parallel/parallel_for.hpp).
+      std::size_t largest_loop = base.system->particles().size();
+      for (const auto& term : base.system->pair_terms())
+        if (const PairList* list = term->pair_list()) largest_loop = std::max(largest_loop, list->pair_count());
+      const bool on_threads = largest_loop >= parallel_min_items();
       if (!on_threads)
         std::printf("  (the bed is under the grain of %zu items: every count ran it on one thread)\n",
                     parallel_min_items());
