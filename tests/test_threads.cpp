@@ -174,6 +174,23 @@ TEST_CASE("the paper scene gives the same state at 1, 2 and 4 threads, with ever
   }
 }
 
+TEST_CASE("more threads than PieceQueues keeps counters for inline (12): the same state as one thread") {
+  const GrainForTest grain;
+  // Beyond 8 threads the pieces' counters are allocated (dem/parallel/parallel_for.hpp); 12
+  // threads on this 2-core machine are oversubscribed, so the run is a tenth of the others'.
+  const Scene scene = load("paper.toml", {kPaperPeriods});
+  const double t_end = scene.end_time_s / 10.0;
+  const EndState reference = run_at(scene, IntegratorKind::fixed, 1, t_end);
+  const EndState s = run_at(scene, IntegratorKind::fixed, 12, t_end);
+  REQUIRE(reference.steps > 0);
+  CHECK(s.steps == reference.steps);
+  CHECK_MESSAGE(s.position == reference.position, first_difference(s.position, reference.position, "position"));
+  CHECK_MESSAGE(s.velocity == reference.velocity, first_difference(s.velocity, reference.velocity, "velocity"));
+  CHECK_MESSAGE(s.force == reference.force, first_difference(s.force, reference.force, "force"));
+  CHECK(s.mechanical_energy_j == reference.mechanical_energy_j);
+  CHECK(reference.largest_pair_list >= kTestGrain);
+}
+
 TEST_CASE("the settling bed (mixed by random velocities, no cohesion) gives the same state at 1, 2 and 4 threads") {
   const GrainForTest grain;
   // data/scenes/settling.toml: the paper's bed at rest on the wall, every particle given

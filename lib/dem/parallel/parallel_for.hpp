@@ -7,8 +7,10 @@
 //
 // DEM_OMP(directive) is an OpenMP pragma when the compiler has OpenMP, nothing otherwise.
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include "dem/parallel/threads.hpp"
@@ -51,9 +53,15 @@ inline std::size_t loop_pieces(std::size_t n, int threads) {
 class PieceQueues {
  public:
   PieceQueues(std::size_t pieces, int threads)
-      : pieces_(pieces), threads_(static_cast<std::size_t>(std::max(1, threads))), next_(threads_) {
+      : pieces_(pieces), threads_(static_cast<std::size_t>(std::max(1, threads))) {
+    if (threads_ > kInlineThreads) {  // else the counters are a member: no allocation per loop
+      heap_ = std::make_unique<Counter[]>(threads_);
+      next_ = heap_.get();
+    }
     for (std::size_t t = 0; t < threads_; ++t) next_[t].value.store(begin(t), std::memory_order_relaxed);
   }
+  PieceQueues(const PieceQueues&) = delete;
+  PieceQueues& operator=(const PieceQueues&) = delete;
   // body(piece) for the pieces this thread takes: its own block first, then the others'.
   template <class Body>
   void run(int thread, Body&& body) {
@@ -72,8 +80,11 @@ class PieceQueues {
   struct alignas(64) Counter {  // a cache line of its own
     std::atomic<std::size_t> value{0};
   };
+  static constexpr std::size_t kInlineThreads = 8;
   std::size_t pieces_, threads_;
-  std::vector<Counter> next_;
+  std::array<Counter, kInlineThreads> inline_{};
+  std::unique_ptr<Counter[]> heap_;
+  Counter* next_ = inline_.data();
 };
 
 // The items [first, last) of piece k when `n` items are cut into `pieces` pieces.
