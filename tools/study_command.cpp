@@ -12,7 +12,7 @@
 // t_c/55, t_c/57, t_c/58, t_c/60, t_c/70 at the default tolerance 1e-6. A bed run shorter than
 // kRepeatBelowSeconds is timed kShortRunTimings times (the median is its time): the short adaptive
 // runs are what the long fixed ones are divided by, and one timing of a 1 s run on a shared
-// machine can be off by a third.
+// machine is off by 10 % or more (fixed t_c/50: 0.79 and 0.92 s in two studies ten minutes apart).
 // (c) A granular gas over the vibrating wall (data/scenes/granular_gas.toml): COM and
 //     granular temperature against a fixed run at t_c/400, for fixed, multirate and hybrid.
 // Writes docs/work_precision.md, docs/work_precision.csv and (through

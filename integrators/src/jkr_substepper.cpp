@@ -94,9 +94,11 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
   }
 }
 
-// In stages over all active pairs (an unbonded one is evaluated too and its force dropped),
-// so that the law's arithmetic outside its one cube root runs as vector code: the same
-// operations on the same values as HertzJkr::bonded_force, so the same results.
+// In stages over all active pairs (an unbonded one is evaluated too and its force dropped):
+// each pair's chain of square roots and divisions no longer waits behind the previous pair's
+// sums, so the core runs several pairs' chains at once (docs/performance.md, "Multirate at the
+// finest fixed accuracy, fourth round"). The same operations on the same values as
+// HertzJkr::bonded_force, so the same results.
 void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a) {
   const std::size_t count = pairs_.size();
   unit_.resize(count);

@@ -124,7 +124,7 @@ class HertzJkr {
     return contact_radius_from_root(overlap_m, std::cbrt(cube_of_resolvent_root(overlap_m)));
   }
   // contact_radius in two stages around its one cube root, u = cbrt(cube_of_resolvent_root),
-  // so that a loop over many pairs can run the stages without the libm call as vector code.
+  // for loops over many pairs that run each stage for all of them (JkrSubstepper).
   double cube_of_resolvent_root(double overlap_m) const {
     const double big_delta = overlap_m / overlap_scale_m_;
     const double discriminant = std::max(0.0, 1.0 / 16.0 + big_delta * big_delta * big_delta / 27.0);
