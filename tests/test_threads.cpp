@@ -176,8 +176,8 @@ TEST_CASE("the paper scene gives the same state at 1, 2 and 4 threads, with ever
 
 TEST_CASE("more threads than PieceQueues keeps counters for inline (12): the same state as one thread") {
   const GrainForTest grain;
-  // Beyond 8 threads the pieces' counters are allocated (dem/parallel/parallel_for.hpp); 12
-  // threads on this 2-core machine are oversubscribed, so the run is a tenth of the others'.
+  // Beyond 8 threads the pieces' counters are allocated (dem/parallel/parallel_for.hpp). 12
+  // threads oversubscribe a machine of fewer cores (2 here), so the run is a tenth of the others'.
   const Scene scene = load("paper.toml", {kPaperPeriods});
   const double t_end = scene.end_time_s / 10.0;
   const EndState reference = run_at(scene, IntegratorKind::fixed, 1, t_end);
