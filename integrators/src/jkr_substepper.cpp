@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fmt/format.h>
 #include <limits>
+#include <optional>
 
 #include "dem/integrators/orbit_step_size.hpp"
 #include "dem/numerical_error.hpp"
@@ -44,7 +45,7 @@ void JkrSubstepper::load_state(const StateRecord& r) {
 
 double JkrSubstepper::overlap(const ActivePair& p, const std::vector<Vec3>& x) const {
   const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
-  return p.law.contact_distance() - norm(d);
+  return law(p).contact_distance() - norm(d);
 }
 
 double JkrSubstepper::normal_velocity(const ActivePair& p, const std::vector<Vec3>& x,
@@ -72,25 +73,53 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
     }
     return static_cast<std::uint32_t>(slot_of_[i]);
   };
+  laws_.clear();
   for (BondingPairTerm* term : system.fast_group()) {
     auto& states = term->bond_states();
+    // A term of uniform sizes has one law for all its pairs: one entry of laws_, looked up once.
+    const HertzJkr* uniform = term->uniform_normal_law();
+    const auto uniform_index = static_cast<std::uint32_t>(laws_.size());
+    if (uniform != nullptr) laws_.push_back(*uniform);
     for_each_listed_pair(*term->list(), particles.position.data(), system.images(), [&](const ListedPair& pair) {
-      const HertzJkr law = term->normal_law_of(pair.i, pair.j, particles);
-      const double range = law.zero_load_overlap() - law.rupture_overlap();
+      std::optional<HertzJkr> own_law;  // a pair's rescaled law (sizes not uniform)
+      if (uniform == nullptr) own_law.emplace(term->normal_law_of(pair.i, pair.j, particles));
+      const HertzJkr& pair_law = uniform != nullptr ? *uniform : *own_law;
+      const double range = pair_law.zero_load_overlap() - pair_law.rupture_overlap();
       bool active = states[pair.k].bonded;
       if (!active) {
         // Able to touch within the interval: the gap closes at most at the relative speed
         // (the JKR accelerations change it by far less than the range L over one macro
         // step: F_c/m * H^2 ~ 1e-13 m), with the range as margin.
-        const double gap = norm(pair.d) - law.contact_distance() - law.touch_tolerance();
+        const double gap = norm(pair.d) - pair_law.contact_distance() - pair_law.touch_tolerance();
         const double closing = norm(particles.velocity[pair.i] - particles.velocity[pair.j]);
         active = gap <= 2.0 * closing * interval_s + range;
       }
       if (active) {
-        pairs_.push_back({law, &states[pair.k], slot(pair.i), slot(pair.j), system.images().shift[pair.image]});
+        std::uint32_t law_index = uniform_index;
+        if (uniform == nullptr) {
+          law_index = static_cast<std::uint32_t>(laws_.size());
+          laws_.push_back(*own_law);
+        }
+        pairs_.push_back({law_index, slot(pair.i), slot(pair.j), &states[pair.k], system.images().shift[pair.image]});
         jkr_range_m_ = std::min(jkr_range_m_, range);
       }
     });
+  }
+}
+
+// The distance's square root and the unit vector's division, once per pair and position set:
+// the trial sub-step's events, its accelerations and the orbit bounds all read them.
+void JkrSubstepper::pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>& unit,
+                                  std::vector<double>& overlap) const {
+  const std::size_t count = pairs_.size();
+  unit.resize(count);
+  overlap.resize(count);
+  for (std::size_t q = 0; q < count; ++q) {
+    const ActivePair& p = pairs_[q];
+    const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
+    const double r = norm(d);
+    unit[q] = d * (1.0 / r);
+    overlap[q] = law(p).contact_distance() - r;
   }
 }
 
@@ -99,39 +128,33 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
 // sums, so the core runs several pairs' chains at once (docs/performance.md, "Multirate at the
 // finest fixed accuracy, fourth round"). The same operations on the same values as
 // HertzJkr::bonded_force, so the same results.
-void JkrSubstepper::accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a) {
+void JkrSubstepper::accelerations(const std::vector<Vec3>& unit, const std::vector<double>& overlap,
+                                  const std::vector<Vec3>& v, std::vector<Vec3>& a) {
   const std::size_t count = pairs_.size();
-  unit_.resize(count);
-  pair_overlap_.resize(count);
   pair_rate_.resize(count);
   root_.resize(count);
   pair_force_.resize(count);
   for (std::size_t q = 0; q < count; ++q) {
     const ActivePair& p = pairs_[q];
-    const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
-    const double r = norm(d);
-    const Vec3 n = d * (1.0 / r);
-    unit_[q] = n;
-    pair_overlap_[q] = p.law.contact_distance() - r;
-    pair_rate_[q] = dot(v[p.slot_i] - v[p.slot_j], n);
+    pair_rate_[q] = dot(v[p.slot_i] - v[p.slot_j], unit[q]);
   }
-  for (std::size_t q = 0; q < count; ++q) root_[q] = pairs_[q].law.cube_of_resolvent_root(pair_overlap_[q]);
+  for (std::size_t q = 0; q < count; ++q) root_[q] = law(pairs_[q]).cube_of_resolvent_root(overlap[q]);
   for (std::size_t q = 0; q < count; ++q) root_[q] = std::cbrt(root_[q]);
   for (std::size_t q = 0; q < count; ++q)
-    pair_force_[q] = pairs_[q].law.bonded_force_from_root(pair_overlap_[q], root_[q], pair_rate_[q]);
+    pair_force_[q] = law(pairs_[q]).bonded_force_from_root(overlap[q], root_[q], pair_rate_[q]);
   std::fill(a.begin(), a.end(), Vec3{});
   for (std::size_t q = 0; q < count; ++q) {
     const ActivePair& p = pairs_[q];
     if (!p.state->bonded) continue;
     const double force = pair_force_[q];
-    a[p.slot_i] += unit_[q] * (force * inverse_mass_[p.slot_i]);
-    a[p.slot_j] -= unit_[q] * (force * inverse_mass_[p.slot_j]);
+    a[p.slot_i] += unit[q] * (force * inverse_mass_[p.slot_i]);
+    a[p.slot_j] -= unit[q] * (force * inverse_mass_[p.slot_j]);
   }
 }
 
 JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, double overlap_before,
                                                       double overlap_after) const {
-  const HertzJkr& law = p.law;
+  const HertzJkr& law = this->law(p);
   if (p.state->bonded)
     return overlap_before >= law.rupture_overlap() && overlap_after < law.rupture_overlap() ? EventKind::rupture
                                                                                               : EventKind::none;
@@ -142,7 +165,7 @@ JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, doubl
 // the sub-step's position polynomial, by the Illinois variant of regula falsi (bracketed,
 // superlinear) down to event_bracket(h). Returns the bracket end past the event.
 double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h) const {
-  const HertzJkr& law = p.law;
+  const HertzJkr& law = this->law(p);
   const double target = kind == EventKind::touch ? -law.touch_tolerance() : law.rupture_overlap();
   const Vec3 xi = x_[p.slot_i], xj = x_[p.slot_j] + p.image;
   const Vec3 vi = v_[p.slot_i], vj = v_[p.slot_j];
@@ -190,19 +213,20 @@ double JkrSubstepper::locate_event(const ActivePair& p, EventKind kind, double h
 // controller's (8.29e-3 against 2.12e-3 at tolerance 1e-4); at 0.45 they equal it (2.11e-3);
 // at 0.4 they are below it at every tolerance from 1e-2 to 1e-7 (docs/performance.md,
 // "Reversible JKR sub-step").
-double JkrSubstepper::predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v) {
+double JkrSubstepper::predicted_step() {
   constexpr double kLocalErrorFraction = 0.4;
   jerk_bound_.assign(moved_.size(), 0.0);
   double step = settings_.max_step_s;
   const double resolution_limit = 0.9 * 0.25 * jkr_range_m_;
-  for (const ActivePair& p : pairs_) {
-    const double rate = -normal_velocity(p, x, v);  // d overlap / dt
+  for (std::size_t q = 0; q < pairs_.size(); ++q) {
+    const ActivePair& p = pairs_[q];
+    const double rate = -dot(v_[p.slot_i] - v_[p.slot_j], unit_now_[q]);  // d overlap / dt
     if (!p.state->bonded) {
       if (rate > 0.0) step = std::min(step, resolution_limit / rate);
       continue;
     }
     const double m_star = 1.0 / (inverse_mass_[p.slot_i] + inverse_mass_[p.slot_j]);
-    const BondedOrbitBound bound = bonded_orbit_bound(p.law, overlap(p, x), rate, m_star);
+    const BondedOrbitBound bound = bonded_orbit_bound(law(p), overlap_now_[q], rate, m_star);
     if (bound.max_speed_m_per_s > 0.0) step = std::min(step, resolution_limit / bound.max_speed_m_per_s);
     const double k_v = bound.max_stiffness_n_per_m * bound.max_speed_m_per_s;
     jerk_bound_[p.slot_i] += k_v * inverse_mass_[p.slot_i];
@@ -237,13 +261,14 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     v_[s] = particles.velocity[moved_[s]];
     inverse_mass_[s] = particles.inverse_mass[moved_[s]];
   }
-  overlap_now_.resize(pairs_.size());
-  overlap_trial_.resize(pairs_.size());
-  for (std::size_t q = 0; q < pairs_.size(); ++q) overlap_now_[q] = overlap(pairs_[q], x_);
+  pair_geometry(x_, unit_now_, overlap_now_);
+  overlap_grew_.assign(pairs_.size(), 0);
 
   // Apply the bond transitions that hold at time t (state conditions, not crossings).
-  auto record = [&](const ActivePair& p, double t, graph::BondEventKind kind) {
+  auto record = [&](std::size_t q, double t, graph::BondEventKind kind) {
+    const ActivePair& p = pairs_[q];
     auto& state = *p.state;
+    overlap_grew_[q] = 0;  // a new bond starts its own history; a ruptured one has none
     const double overlap_m = overlap(p, x_);
     state.bonded = kind == graph::BondEventKind::formed;
     state.max_overlap_m = std::max(0.0, overlap_m);
@@ -255,25 +280,25 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     bool changed = false;
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
-      const HertzJkr& law = p.law;
+      const HertzJkr& law = this->law(p);
       const bool bonded = p.state->bonded;
       if (!bonded && law.touches(overlap_now_[q])) {
-        record(p, t, graph::BondEventKind::formed);
+        record(q, t, graph::BondEventKind::formed);
         changed = true;
       } else if (bonded && overlap_now_[q] < law.rupture_overlap()) {
-        record(p, t, graph::BondEventKind::ruptured);
+        record(q, t, graph::BondEventKind::ruptured);
         changed = true;
       }
     }
     return changed;
   };
   const bool formed_at_start = apply_state_conditions(t0_s);
-  accelerations(x_, v_, a_);
+  accelerations(unit_now_, overlap_now_, v_, a_);
 
   const double range = jkr_range_m_;
   const double error_scale = settings_.tolerance * range;
   if (step_s_ <= 0.0 || formed_at_start) {
-    const double predicted = predicted_step(x_, v_);
+    const double predicted = predicted_step();
     step_s_ = step_s_ <= 0.0 ? predicted : std::min(step_s_, predicted);
   }
   double t = 0.0;
@@ -304,7 +329,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
         v_half_[s] = v_[s] + a_[s] * (0.5 * step);
         x_trial_[s] = x_[s] + v_half_[s] * step;
       }
-      for (std::size_t q = 0; q < pairs_.size(); ++q) overlap_trial_[q] = overlap(pairs_[q], x_trial_);
+      pair_geometry(x_trial_, unit_trial_, overlap_trial_);
     };
     trial(h);
 
@@ -332,10 +357,13 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     // (docs/performance.md, "Multirate: located contact onsets").
     v_end_.resize(slots);
     for (std::size_t s = 0; s < slots; ++s) v_end_[s] = v_half_[s] + a_[s] * (0.5 * h);
-    accelerations(x_trial_, v_end_, a_trial_);
-    double local_error = 0.0;
+    accelerations(unit_trial_, overlap_trial_, v_end_, a_trial_);
+    // The largest |a(t+h) - a(t)|: one square root, of the largest square (the same value,
+    // the square root being monotonic and correctly rounded).
+    double largest_change_squared = 0.0;
     for (std::size_t s = 0; s < slots; ++s)
-      local_error = std::max(local_error, norm(a_trial_[s] - a_[s]));
+      largest_change_squared = std::max(largest_change_squared, norm_squared(a_trial_[s] - a_[s]));
+    double local_error = std::sqrt(largest_change_squared);
     local_error *= h * h / 6.0 / error_scale;
     double resolution = 0.0;
     for (std::size_t q = 0; q < pairs_.size(); ++q)
@@ -369,6 +397,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
       a_[s] = a_trial_[s];
     }
     overlap_now_.swap(overlap_trial_);
+    unit_now_.swap(unit_trial_);
     t = (interval_s - t - h <= 0.0) ? interval_s : t + h;
     ++stats_.substeps;
     ++segment_index;
@@ -377,14 +406,14 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     bool changed = false;
     for (const std::size_t q : event_pairs) {  // the located events, applied as found
       const ActivePair& p = pairs_[q];
-      record(p, at(t), p.state->bonded ? graph::BondEventKind::ruptured : graph::BondEventKind::formed);
+      record(q, at(t), p.state->bonded ? graph::BondEventKind::ruptured : graph::BondEventKind::formed);
       changed = true;
     }
     changed |= apply_state_conditions(at(t));
     if (changed) {
-      accelerations(x_, v_, a_);
+      accelerations(unit_now_, overlap_now_, v_, a_);
       // A new bond may need a finer sub-step (a rupture never does); the grid restarts here.
-      step_s_ = std::min(step_s_, predicted_step(x_, v_));
+      step_s_ = std::min(step_s_, predicted_step());
     }
     if (cut || changed) begin_segment();
 
@@ -392,7 +421,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     for (std::size_t q = 0; q < pairs_.size(); ++q) {
       const ActivePair& p = pairs_[q];
       auto& state = *p.state;
-      const double cd = p.law.contact_distance();
+      const double cd = law(p).contact_distance();
       if (overlap_now_[q] > System::kOverlapLimitFraction * cd) {
         throw NumericalError(fmt::format("overlap of particles {} and {} reached {:.4g} m ({:.3g} of the contact "
                                          "distance; the bound is {}) at t = {:.12g} s",
@@ -403,9 +432,14 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
       }
       if (state.bonded && overlap_now_[q] > state.max_overlap_m) {
         state.max_overlap_m = overlap_now_[q];
-        bonds.note_overlap(particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]], overlap_now_[q]);
+        overlap_grew_[q] = 1;
       }
     }
+  }
+  for (std::size_t q = 0; q < pairs_.size(); ++q) {
+    const ActivePair& p = pairs_[q];
+    if (overlap_grew_[q])
+      bonds.note_overlap(particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]], p.state->max_overlap_m);
   }
   for (std::size_t s = 0; s < slots; ++s) {
     particles.position[moved_[s]] = x_[s];
@@ -415,7 +449,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
   // after four without a failed trial, when it exceeds the plan by more than the dead band.
   intervals_since_rejection_ = failed_trial ? 0 : intervals_since_rejection_ + 1;
   if (step_s_ < interval_s && intervals_since_rejection_ >= 4 && intervals_since_rejection_ % 4 == 0) {
-    const double predicted = predicted_step(x_, v_);
+    const double predicted = predicted_step();
     if (predicted > 1.25 * step_s_) step_s_ = predicted;
   }
 }

@@ -74,16 +74,21 @@ class JkrSubstepper {
 
  private:
   struct ActivePair {
-    HertzJkr law;              // the pair's own normal law
-    HertzJkr::History* state;  // its entry in the term's bond_states() (which do not move within an interval)
+    std::uint32_t law;         // index of the pair's own normal law in laws_
     std::uint32_t slot_i;      // indices into the slot arrays
     std::uint32_t slot_j;
+    HertzJkr::History* state;  // its entry in the term's bond_states() (which do not move within an interval)
     Vec3 image;                // periodic shift of j
   };
   enum class EventKind : unsigned char { none, touch, rupture };
 
   void collect_active_pairs(System& system, double interval_s);
-  void accelerations(const std::vector<Vec3>& x, const std::vector<Vec3>& v, std::vector<Vec3>& a);
+  const HertzJkr& law(const ActivePair& p) const { return laws_[p.law]; }
+  // Each active pair at the positions x: the unit vector j -> i and the overlap.
+  void pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>& unit, std::vector<double>& overlap) const;
+  // The JKR accelerations at the positions whose pair_geometry is (unit, overlap), at the velocities v.
+  void accelerations(const std::vector<Vec3>& unit, const std::vector<double>& overlap, const std::vector<Vec3>& v,
+                     std::vector<Vec3>& a);
   double overlap(const ActivePair& p, const std::vector<Vec3>& x) const;
   double normal_velocity(const ActivePair& p, const std::vector<Vec3>& x, const std::vector<Vec3>& v) const;
   EventKind event_between(const ActivePair& p, double overlap_before, double overlap_after) const;
@@ -92,7 +97,8 @@ class JkrSubstepper {
   JkrSubstepperSettings settings_;
   StepSizeController controller_;
   JkrSubstepperStats stats_;
-  double predicted_step(const std::vector<Vec3>& x, const std::vector<Vec3>& v);
+  // At the present positions x_ (whose pair geometry is unit_now_, overlap_now_) and velocities v_.
+  double predicted_step();
 
   double step_s_ = 0.0;  // the planned sub-step h_plan, carried across intervals (0: not yet known)
   std::uint64_t intervals_since_rejection_ = 0;  // h_plan is raised only after a few without a failed trial
@@ -104,14 +110,18 @@ class JkrSubstepper {
   std::vector<Vec3> x_, v_, a_, x_trial_, v_half_, a_trial_;
   std::vector<Vec3> v_end_;  // the velocities predicted at the trial sub-step's end (the JKR dashpot's)
   std::vector<ActivePair> pairs_;
+  std::vector<HertzJkr> laws_;  // the active pairs' laws: one per term of uniform sizes, else one per pair
+  // By pair: the geometry at the present positions and at the trial sub-step's end.
+  std::vector<Vec3> unit_now_, unit_trial_;
   std::vector<double> overlap_now_, overlap_trial_;
+  // By pair: the bond's largest overlap grew in this interval, and the bond network is told
+  // at the interval's end (nothing reads it within an interval; a rupture discards it).
+  std::vector<unsigned char> overlap_grew_;
   std::vector<std::pair<std::size_t, double>> located_;  // (pair, event time in the step)
   std::vector<std::size_t> event_pairs_;
   std::vector<double> jerk_bound_;  // by slot: the orbit bound sum k_max v_max / m_i
-  // accelerations()' stages, by pair: unit vector j -> i, overlap, normal velocity, the cube
-  // root in the contact radius, force.
-  std::vector<Vec3> unit_;
-  std::vector<double> pair_overlap_, pair_rate_, root_, pair_force_;
+  // accelerations()' stages, by pair: normal velocity, the cube root in the contact radius, force.
+  std::vector<double> pair_rate_, root_, pair_force_;
   double jkr_range_m_ = 0.0;
 };
 

@@ -90,6 +90,9 @@ class BondingPairTerm : public PairTermBase {
   // The pair's own normal law (the class's, rescaled to the two radii and masses when the
   // class is polydisperse).
   virtual HertzJkr normal_law_of(std::uint32_t i, std::uint32_t j, const ParticleArrays& particles) const = 0;
+  // The class's law when it holds for every pair (every particle of the class has its
+  // material's size), else nullptr: what normal_law_of returns for every pair then.
+  virtual const HertzJkr* uniform_normal_law() const = 0;
   virtual graph::BondNetwork* bonds() const = 0;
 };
 
@@ -113,6 +116,7 @@ class BondingPairTermOf : public BondingPairTerm {
   HertzJkr normal_law_of(std::uint32_t i, std::uint32_t j, const ParticleArrays& particles) const final {
     return term().pair_normal_law(i, j, particles);
   }
+  const HertzJkr* uniform_normal_law() const final { return term().uniform_sizes() ? &term().law().normal : nullptr; }
   graph::BondNetwork* bonds() const final { return term().bond_network(); }
 
  private:
@@ -145,6 +149,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   bool bonding() const override { return Law::kBonding; }
   bool needs_rotation() const override { return kSlip; }
   const Law& law() const { return law_; }
+  bool uniform_sizes() const { return uniform_sizes_; }
   const PairList* pair_list() const override { return list_; }
   double contact_distance() const override { return law_.normal.contact_distance(); }
   // Per-pair normal-law state (bond states for a bonding law), parallel to the list.
