@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fmt/format.h>
 #include <limits>
 #include <optional>
@@ -63,6 +64,8 @@ void JkrSubstepper::collect_active_pairs(System& system, double interval_s) {
   const ParticleArrays& particles = system.particles();
   for (const std::uint32_t i : moved_) slot_of_[i] = -1;
   slot_of_.resize(particles.size(), -1);
+  previous_moved_.swap(moved_);
+  previous_pairs_.swap(pairs_);
   moved_.clear();
   pairs_.clear();
   jkr_range_m_ = std::numeric_limits<double>::infinity();
@@ -129,27 +132,44 @@ void JkrSubstepper::pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>&
 // finest fixed accuracy, fourth round"). The same operations on the same values as
 // HertzJkr::bonded_force, so the same results.
 void JkrSubstepper::accelerations(const std::vector<Vec3>& unit, const std::vector<double>& overlap,
-                                  const std::vector<Vec3>& v, std::vector<Vec3>& a) {
+                                  const std::vector<Vec3>& v, std::vector<Vec3>& a, bool parts_current) {
   const std::size_t count = pairs_.size();
   pair_rate_.resize(count);
-  root_.resize(count);
-  pair_force_.resize(count);
   for (std::size_t q = 0; q < count; ++q) {
     const ActivePair& p = pairs_[q];
     pair_rate_[q] = dot(v[p.slot_i] - v[p.slot_j], unit[q]);
   }
-  for (std::size_t q = 0; q < count; ++q) root_[q] = law(pairs_[q]).cube_of_resolvent_root(overlap[q]);
-  for (std::size_t q = 0; q < count; ++q) root_[q] = std::cbrt(root_[q]);
-  for (std::size_t q = 0; q < count; ++q)
-    pair_force_[q] = law(pairs_[q]).bonded_force_from_root(overlap[q], root_[q], pair_rate_[q]);
+  if (!parts_current) {
+    root_.resize(count);
+    pair_parts_.resize(count);
+    for (std::size_t q = 0; q < count; ++q) root_[q] = law(pairs_[q]).cube_of_resolvent_root(overlap[q]);
+    for (std::size_t q = 0; q < count; ++q) root_[q] = std::cbrt(root_[q]);
+    for (std::size_t q = 0; q < count; ++q)
+      pair_parts_[q] = law(pairs_[q]).bonded_force_parts_from_root(overlap[q], root_[q]);
+  }
   std::fill(a.begin(), a.end(), Vec3{});
   for (std::size_t q = 0; q < count; ++q) {
     const ActivePair& p = pairs_[q];
     if (!p.state->bonded) continue;
-    const double force = pair_force_[q];
+    const double force = pair_parts_[q].at(pair_rate_[q]);
     a[p.slot_i] += unit[q] * (force * inverse_mass_[p.slot_i]);
     a[p.slot_j] -= unit[q] * (force * inverse_mass_[p.slot_j]);
   }
+}
+
+bool JkrSubstepper::same_as_last_interval() const {
+  if (pairs_.size() != previous_pairs_.size() || moved_ != previous_moved_ || x_.size() != previous_x_.size())
+    return false;
+  // Bit patterns, not values (a -0.0 is not a 0.0 here).
+  if (std::memcmp(x_.data(), previous_x_.data(), x_.size() * sizeof(Vec3)) != 0) return false;
+  for (std::size_t q = 0; q < pairs_.size(); ++q) {
+    const ActivePair& a = pairs_[q];
+    const ActivePair& b = previous_pairs_[q];
+    if (a.law != b.law || a.slot_i != b.slot_i || a.slot_j != b.slot_j || a.state != b.state ||
+        std::memcmp(&a.image, &b.image, sizeof(Vec3)) != 0)
+      return false;
+  }
+  return true;
 }
 
 JkrSubstepper::EventKind JkrSubstepper::event_between(const ActivePair& p, double overlap_before,
@@ -245,7 +265,11 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
   // Cohesive particles in no active pair drift (no JKR force acts on them).
   for (const std::uint32_t i : system.cohesive_particles())
     if (slot_of_[i] < 0) particles.position[i] += particles.velocity[i] * interval_s;
-  if (pairs_.empty()) return;
+  previous_x_.swap(x_);  // the last interval's final positions, for same_as_last_interval()
+  if (pairs_.empty()) {
+    x_.clear();
+    return;
+  }
   ++stats_.intervals;
 
   const std::size_t slots = moved_.size();
@@ -261,7 +285,10 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     v_[s] = particles.velocity[moved_[s]];
     inverse_mass_[s] = particles.inverse_mass[moved_[s]];
   }
-  pair_geometry(x_, unit_now_, overlap_now_);
+  // The same pairs at the same positions as at the last interval's end: its geometry and law
+  // parts still hold (unit_now_, overlap_now_, pair_parts_ were last evaluated there).
+  const bool same_positions = same_as_last_interval();
+  if (!same_positions) pair_geometry(x_, unit_now_, overlap_now_);
   overlap_grew_.assign(pairs_.size(), 0);
 
   // Apply the bond transitions that hold at time t (state conditions, not crossings).
@@ -293,7 +320,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     return changed;
   };
   const bool formed_at_start = apply_state_conditions(t0_s);
-  accelerations(unit_now_, overlap_now_, v_, a_);
+  accelerations(unit_now_, overlap_now_, v_, a_, same_positions);
 
   const double range = jkr_range_m_;
   const double error_scale = settings_.tolerance * range;
@@ -357,7 +384,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     // (docs/performance.md, "Multirate: located contact onsets").
     v_end_.resize(slots);
     for (std::size_t s = 0; s < slots; ++s) v_end_[s] = v_half_[s] + a_[s] * (0.5 * h);
-    accelerations(unit_trial_, overlap_trial_, v_end_, a_trial_);
+    accelerations(unit_trial_, overlap_trial_, v_end_, a_trial_, false);
     // The largest |a(t+h) - a(t)|: one square root, of the largest square (the same value,
     // the square root being monotonic and correctly rounded).
     double largest_change_squared = 0.0;
@@ -365,9 +392,12 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
       largest_change_squared = std::max(largest_change_squared, norm_squared(a_trial_[s] - a_[s]));
     double local_error = std::sqrt(largest_change_squared);
     local_error *= h * h / 6.0 / error_scale;
-    double resolution = 0.0;
+    // The largest overlap change, then one division (the same value: the division by a
+    // positive number is monotonic and correctly rounded).
+    double largest_overlap_change = 0.0;
     for (std::size_t q = 0; q < pairs_.size(); ++q)
-      resolution = std::max(resolution, std::abs(overlap_trial_[q] - overlap_now_[q]) / (0.25 * range));
+      largest_overlap_change = std::max(largest_overlap_change, std::abs(overlap_trial_[q] - overlap_now_[q]));
+    const double resolution = largest_overlap_change / (0.25 * range);
     const double error_norm = std::max(local_error, resolution * resolution * resolution);
 
     if (!StepSizeController::accept(error_norm)) {
@@ -411,7 +441,7 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
     }
     changed |= apply_state_conditions(at(t));
     if (changed) {
-      accelerations(unit_now_, overlap_now_, v_, a_);
+      accelerations(unit_now_, overlap_now_, v_, a_, true);  // at the positions the trial evaluated
       // A new bond may need a finer sub-step (a rupture never does); the grid restarts here.
       step_s_ = std::min(step_s_, predicted_step());
     }

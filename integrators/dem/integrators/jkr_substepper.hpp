@@ -86,9 +86,13 @@ class JkrSubstepper {
   const HertzJkr& law(const ActivePair& p) const { return laws_[p.law]; }
   // Each active pair at the positions x: the unit vector j -> i and the overlap.
   void pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>& unit, std::vector<double>& overlap) const;
-  // The JKR accelerations at the positions whose pair_geometry is (unit, overlap), at the velocities v.
+  // The JKR accelerations at the positions whose pair_geometry is (unit, overlap), at the
+  // velocities v. parts_current: pair_parts_ already holds the law's parts at these positions
+  // (the last evaluation was at the same positions, other velocities), so only the damping is new.
   void accelerations(const std::vector<Vec3>& unit, const std::vector<double>& overlap, const std::vector<Vec3>& v,
-                     std::vector<Vec3>& a);
+                     std::vector<Vec3>& a, bool parts_current);
+  // This interval's pairs, slots and positions are the last interval's at its end, bit for bit.
+  bool same_as_last_interval() const;
   double overlap(const ActivePair& p, const std::vector<Vec3>& x) const;
   double normal_velocity(const ActivePair& p, const std::vector<Vec3>& x, const std::vector<Vec3>& v) const;
   EventKind event_between(const ActivePair& p, double overlap_before, double overlap_after) const;
@@ -120,8 +124,16 @@ class JkrSubstepper {
   std::vector<std::pair<std::size_t, double>> located_;  // (pair, event time in the step)
   std::vector<std::size_t> event_pairs_;
   std::vector<double> jerk_bound_;  // by slot: the orbit bound sum k_max v_max / m_i
-  // accelerations()' stages, by pair: normal velocity, the cube root in the contact radius, force.
-  std::vector<double> pair_rate_, root_, pair_force_;
+  // accelerations()' stages, by pair: normal velocity, the cube root in the contact radius, the
+  // law's parts (elastic force, damping coefficient) at the positions last evaluated.
+  std::vector<double> pair_rate_, root_;
+  std::vector<HertzJkr::BondedForceParts> pair_parts_;
+  // The last interval's pairs, slots and final positions. Between intervals the slow kick
+  // changes the velocities only, so when the pairs and positions are the same the law's
+  // parts at the start are the last interval's final ones (the force and positions exact).
+  std::vector<ActivePair> previous_pairs_;
+  std::vector<std::uint32_t> previous_moved_;
+  std::vector<Vec3> previous_x_;
   double jkr_range_m_ = 0.0;
 };
 

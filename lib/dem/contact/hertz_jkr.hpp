@@ -218,8 +218,19 @@ class HertzJkr {
   }
   // The same with the cube root u of contact_radius given.
   double bonded_force_from_root(double overlap_m, double u, double normal_velocity_m_per_s) const {
+    return bonded_force_parts_from_root(overlap_m, u).at(normal_velocity_m_per_s);
+  }
+  // The bonded force in its two parts at one overlap: the elastic force and the damping
+  // coefficient damping_factor sqrt(a), F = elastic - coefficient v_n (for integrators that
+  // evaluate one configuration at several velocities).
+  struct BondedForceParts {
+    double elastic_n = 0.0;
+    double damping_kg_per_s = 0.0;
+    double at(double normal_velocity_m_per_s) const { return elastic_n - damping_kg_per_s * normal_velocity_m_per_s; }
+  };
+  BondedForceParts bonded_force_parts_from_root(double overlap_m, double u) const {
     const double a = contact_radius_from_root(overlap_m, u);
-    return elastic_force_at_radius(a) - damping_factor_ * std::sqrt(a) * normal_velocity_m_per_s;
+    return {elastic_force_at_radius(a), damping_factor_ * std::sqrt(a)};
   }
   // Bonded: the force and, for friction, |F_elastic + 2 F_c| (LAMMPS pair granular's JKR load).
   NormalForce bonded(double overlap_m, double normal_velocity_m_per_s) const {
