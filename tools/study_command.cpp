@@ -191,6 +191,64 @@ BedResult run_bed(const Setting& setting, const std::string& scene_path) {
   return r;
 }
 
+// (b), paired timing. The machine's speed changes within minutes (docs/performance.md,
+// "Scaling"), and the finest fixed run takes about 50 times as long as the multirate run it
+// is compared with, so their two timings, minutes apart, may sample different speeds. Here the
+// fixed run is timed once more in `pieces` pieces of equal step counts, with the multirate run
+// once before the first piece and once after each: both sample the same minutes. The fixed
+// run's time is the sum of its pieces; the multirate run's, the median of its runs.
+struct PairedTiming {
+  double fixed_seconds = 0.0;
+  std::vector<double> adaptive_seconds;  // sorted
+  std::size_t pieces = 0;
+  double median() const { return adaptive_seconds[adaptive_seconds.size() / 2]; }
+};
+
+constexpr std::size_t kPairedPieces = 8;
+
+PairedTiming paired_timing(const BedResult& fixed, const BedResult& adaptive, const std::string& scene_path) {
+  PairedTiming t;
+  auto since = [](std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  auto time_adaptive = [&] {
+    const BedResult again = run_bed(adaptive.setting, scene_path);
+    // Deterministic: a run that differs from the ladder's is a fault, not noise.
+    if (again.events != adaptive.events || again.first_rupture_s != adaptive.first_rupture_s)
+      throw std::runtime_error(fmt::format("paired timing: multirate {} gave other results than in the ladder "
+                                           "(first rupture {:.12e} s, then {:.12e} s)",
+                                           adaptive.setting.label, adaptive.first_rupture_s, again.first_rupture_s));
+    t.adaptive_seconds.push_back(again.seconds);
+  };
+  Scene scene = load_scene_file(scene_path, {"vibration.phi=17", "run.periods=0.05"});
+  apply(fixed.setting, scene);
+  // The finest fixed run of the ladder has its step set (t_c/3200; t_c/800 with --quick).
+  const auto steps = static_cast<std::uint64_t>(std::ceil(scene.end_time_s / fixed.setting.dt_s));
+  const std::uint64_t per_piece = steps / kPairedPieces + 1;
+  time_adaptive();
+  auto start = std::chrono::steady_clock::now();
+  System system(scene);
+  auto integrator = make_integrator(scene, system);
+  t.fixed_seconds += since(start);
+  for (;;) {
+    start = std::chrono::steady_clock::now();
+    const std::uint64_t taken = integrator->advance_to(system, scene.end_time_s, per_piece);
+    t.fixed_seconds += since(start);
+    if (taken == 0) break;
+    ++t.pieces;
+    time_adaptive();
+  }
+  // The pieces end in split closing kicks, so the bits may differ from the ladder's run; its
+  // events must not (every run of the ladder has the same count).
+  std::size_t events = 0;
+  for (const auto& e : system.bonds()->events()) events += e.time_s > 0.0;
+  if (events != fixed.events)
+    throw std::runtime_error(fmt::format("paired timing: fixed {} in pieces gave {} bond events, the ladder's run {}",
+                                         fixed.setting.label, events, fixed.events));
+  std::sort(t.adaptive_seconds.begin(), t.adaptive_seconds.end());
+  return t;
+}
+
 // (c) ---------------------------------------------------------------------------------
 struct GasResult {
   Setting setting;
@@ -348,6 +406,23 @@ int study_command(const StudyRequest& request) {
   const BedResult* finest_fixed = nullptr;
   for (const BedResult& r : bed)
     if (r.setting.integrator == "fixed" && (!finest_fixed || r.setting.dt_s < finest_fixed->setting.dt_s)) finest_fixed = &r;
+  // Speed at the finest fixed accuracy: the cheapest multirate run at least as accurate in the
+  // first-rupture time as the finest fixed run, against that fixed run, also paired in time.
+  const BedResult* cheapest = nullptr;
+  for (const BedResult& r : bed)
+    if (r.setting.integrator == "multirate" && &r != finest && rupture_error(r) <= rupture_error(*finest_fixed) &&
+        (!cheapest || r.seconds < cheapest->seconds))
+      cheapest = &r;
+  PairedTiming paired;
+  if (cheapest) {
+    paired = paired_timing(*finest_fixed, *cheapest, request.scene_path);
+    std::printf("  (b) paired: fixed %s in %zu pieces %.2f s; multirate %s between them, median of %zu runs %.2f s "
+                "(%.2f-%.2f); ratio %.1f\n",
+                finest_fixed->setting.label.c_str(), paired.pieces, paired.fixed_seconds, cheapest->setting.label.c_str(),
+                paired.adaptive_seconds.size(), paired.median(), paired.adaptive_seconds.front(),
+                paired.adaptive_seconds.back(), paired.fixed_seconds / paired.median());
+    std::fflush(stdout);
+  }
 
   // Speed at equal accuracy, (b) first-rupture time: for each adaptive run, the cheapest
   // fixed run at least as accurate, and the ratio of their wall times.
@@ -493,21 +568,24 @@ int study_command(const StudyRequest& request) {
         md << fmt::format("\nFitted order: {:.2f} +- {:.2f} ({} macro steps).\n", fitted, standard_error,
                           static_cast<int>(n));
       }
-      // Speed at the finest fixed accuracy: the cheapest multirate run at least as accurate in
-      // the first-rupture time as the finest fixed run, against that fixed run's wall time.
-      const BedResult* cheapest = nullptr;
-      for (const BedResult& r : bed)
-        if (r.setting.integrator == "multirate" && &r != finest && rupture_error(r) <= rupture_error(*finest_fixed) &&
-            (!cheapest || r.seconds < cheapest->seconds))
-          cheapest = &r;
       md << "\n### Speed at the finest fixed accuracy\n\n";
-      if (cheapest)
+      if (cheapest) {
         md << fmt::format("The cheapest multirate run whose first-rupture error is at most the finest fixed run's "
                           "(fixed {}: {}, {:.2f} s): multirate {}, {}, {:.2f} s; speed ratio {:.1f}.\n",
                           finest_fixed->setting.label, sci(rupture_error(*finest_fixed)), finest_fixed->seconds,
                           cheapest->setting.label, sci(rupture_error(*cheapest)), cheapest->seconds,
                           finest_fixed->seconds / cheapest->seconds);
-      else
+        md << fmt::format("\nPaired in time (the two timings above are minutes apart, and this machine's speed "
+                          "changes within minutes): the fixed {} run once more in {} pieces of equal step counts, "
+                          "{:.2f} s in all, and the multirate {} run once before the first piece and once after each, "
+                          "{} runs: median {:.2f} s (range {:.2f} to {:.2f} s); **speed ratio {:.1f}** (at the range's "
+                          "ends {:.1f} to {:.1f}).\n",
+                          finest_fixed->setting.label, paired.pieces, paired.fixed_seconds, cheapest->setting.label,
+                          paired.adaptive_seconds.size(), paired.median(), paired.adaptive_seconds.front(),
+                          paired.adaptive_seconds.back(), paired.fixed_seconds / paired.median(),
+                          paired.fixed_seconds / paired.adaptive_seconds.back(),
+                          paired.fixed_seconds / paired.adaptive_seconds.front());
+      } else
         md << fmt::format("No multirate run of the ladder is as accurate as the finest fixed run (fixed {}: {}).\n",
                           finest_fixed->setting.label, sci(rupture_error(*finest_fixed)));
     }
