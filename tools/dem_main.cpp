@@ -131,9 +131,13 @@ int main(int argc, char** argv) {
       "--docs", breakage.docs_dir, "Where the report goes, reproduction.md and figures/ (default: <out-dir>/report)");
   CLI::Option* report_script = breakage_cmd->add_option(
       "--report", breakage.report_script, "Report script (default: dem's report_breakage.py; empty: no report)");
-  CLI::Option* breakage_jobs = breakage_cmd->add_option("--jobs,-j", breakage.jobs,
-                                                        "Runs at once, one thread each (under mpirun: on each rank, default 1)")
-                                   ->capture_default_str()->check(CLI::Range(1u, 1024u));
+  CLI::Option* breakage_jobs =
+      breakage_cmd
+          ->add_option("--jobs,-j", breakage.jobs,
+                       "Runs at once, each on OMP_NUM_THREADS threads if set, else cores / jobs (at least 1) "
+                       "(under mpirun: on each rank, default 1)")
+          ->capture_default_str()
+          ->check(CLI::Range(1u, 1024u));
 
   dem::ExportRequest export_request;
   CLI::App* export_cmd = app.add_subcommand(
