@@ -194,7 +194,7 @@ BedResult run_bed(const Setting& setting, const std::string& scene_path) {
 // (b), paired timing. The machine's speed changes within minutes (docs/performance.md,
 // "Scaling"), and the finest fixed run takes about 50 times as long as the multirate run it
 // is compared with, so their two timings, minutes apart, may sample different speeds. Here the
-// fixed run is timed once more in `pieces` pieces of equal step counts, with the multirate run
+// fixed run is timed once more in kPairedPieces pieces of equal step counts, with the multirate run
 // once before the first piece and once after each: both sample the same minutes. The fixed
 // run's time is the sum of its pieces; the multirate run's, the median of its runs.
 struct PairedTiming {

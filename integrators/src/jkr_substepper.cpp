@@ -44,17 +44,6 @@ void JkrSubstepper::load_state(const StateRecord& r) {
   stats_.particle_substeps = r.count("jkr_particle_substeps");
 }
 
-double JkrSubstepper::overlap(const ActivePair& p, const std::vector<Vec3>& x) const {
-  const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
-  return law(p).contact_distance() - norm(d);
-}
-
-double JkrSubstepper::normal_velocity(const ActivePair& p, const std::vector<Vec3>& x,
-                                      const std::vector<Vec3>& v) const {
-  const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
-  return dot(v[p.slot_i] - v[p.slot_j], d * (1.0 / norm(d)));
-}
-
 void JkrSubstepper::permute(const ParticleOrder& order) {
   if (slot_of_.size() == order.size()) order.permute(slot_of_);
   order.remap(moved_);
@@ -291,16 +280,17 @@ void JkrSubstepper::integrate(System& system, double t0_s, double interval_s, do
   if (!same_positions) pair_geometry(x_, unit_now_, overlap_now_);
   overlap_grew_.assign(pairs_.size(), 0);
 
-  // Apply the bond transitions that hold at time t (state conditions, not crossings).
+  // Apply the bond transitions that hold at time t (state conditions, not crossings). At the
+  // present positions x_, whose geometry is unit_now_, overlap_now_.
   auto record = [&](std::size_t q, double t, graph::BondEventKind kind) {
     const ActivePair& p = pairs_[q];
     auto& state = *p.state;
     overlap_grew_[q] = 0;  // a new bond starts its own history; a ruptured one has none
-    const double overlap_m = overlap(p, x_);
+    const double overlap_m = overlap_now_[q];
     state.bonded = kind == graph::BondEventKind::formed;
     state.max_overlap_m = std::max(0.0, overlap_m);
     bonds.record_transition(t, particles.id[moved_[p.slot_i]], particles.id[moved_[p.slot_j]], kind, overlap_m,
-                            normal_velocity(p, x_, v_));
+                            dot(v_[p.slot_i] - v_[p.slot_j], unit_now_[q]));
     ++stats_.events;
   };
   auto apply_state_conditions = [&](double t) {

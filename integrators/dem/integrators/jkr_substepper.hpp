@@ -93,8 +93,6 @@ class JkrSubstepper {
                      std::vector<Vec3>& a, bool parts_current);
   // This interval's pairs, slots and positions are the last interval's at its end, bit for bit.
   bool same_as_last_interval() const;
-  double overlap(const ActivePair& p, const std::vector<Vec3>& x) const;
-  double normal_velocity(const ActivePair& p, const std::vector<Vec3>& x, const std::vector<Vec3>& v) const;
   EventKind event_between(const ActivePair& p, double overlap_before, double overlap_after) const;
   double locate_event(const ActivePair& p, EventKind kind, double h) const;
 
