@@ -83,27 +83,19 @@ bool NeighborSearch::needs_rebuild(const ParticleArrays& particles) const {
   const Vec3* x0 = position_at_build_.data();
   const std::size_t n = particles.size();
   const double limit = half_skin_squared_;
-  const int threads = threads_for(n);
-  if (threads == 1) {
-    for (std::size_t i = 0; i < n; ++i) {
+  // An or: the same for any split of the particles (parallel_reduce). A piece stops at its
+  // first due particle, and is skipped once its thread has found one.
+  auto piece = [&](std::size_t first, std::size_t last, bool& due) {
+    if (due) return;
+    for (std::size_t i = first; i < last; ++i) {
       // Written so that a NaN displacement also asks for a rebuild.
-      if (!(norm_squared(x[i] - x0[i]) <= limit)) return true;
-    }
-    return false;
-  }
-  // A boolean: the same for any split of the particles.
-  int due = 0;
-  DEM_OMP(omp parallel for num_threads(threads) schedule(static) reduction(| : due))
-  for (int b = 0; b < threads; ++b) {
-    const std::size_t end = block_begin(n, b + 1, threads);
-    for (std::size_t i = block_begin(n, b, threads); i < end; ++i) {
       if (!(norm_squared(x[i] - x0[i]) <= limit)) {
-        due = 1;
-        break;
+        due = true;
+        return;
       }
     }
-  }
-  return due != 0;
+  };
+  return parallel_reduce(n, false, piece, [](bool& total, bool part) { total = total || part; });
 }
 
 std::int64_t NeighborSearch::first_non_finite(const ParticleArrays& particles) {
@@ -118,16 +110,16 @@ std::int64_t NeighborSearch::first_non_finite(const ParticleArrays& particles) {
     }
     return -1;
   };
-  const int threads = threads_for(n);
-  if (threads == 1) return first_in(0, n);
-  // The smallest index of the blocks' first ones: the same for any split.
-  std::int64_t first = std::numeric_limits<std::int64_t>::max();
-  DEM_OMP(omp parallel for num_threads(threads) schedule(static) reduction(min : first))
-  for (int b = 0; b < threads; ++b) {
-    const std::int64_t found = first_in(block_begin(n, b, threads), block_begin(n, b + 1, threads));
-    if (found >= 0) first = std::min(first, found);
-  }
-  return first == std::numeric_limits<std::int64_t>::max() ? -1 : first;
+  // The smallest index of the pieces' first ones: the same for any split (parallel_reduce).
+  constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::max();
+  auto piece = [&](std::size_t first, std::size_t last, std::int64_t& found) {
+    if (static_cast<std::int64_t>(first) > found) return;  // nothing smaller in this piece
+    const std::int64_t here = first_in(first, last);
+    if (here >= 0) found = std::min(found, here);
+  };
+  const std::int64_t first =
+      parallel_reduce(n, kNone, piece, [](std::int64_t& total, std::int64_t part) { total = std::min(total, part); });
+  return first == kNone ? -1 : first;
 }
 
 void NeighborSearch::bin_serial(const ParticleArrays& particles, const Grid& grid) {

@@ -464,35 +464,36 @@ bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, 
   Vec3* v = p.velocity.data();
   Vec3* f = p.force.data();
   const double* inv_m = p.inverse_mass.data();
-  double worst = 0.0;
-  int non_finite = 0;
-  const std::size_t n = range.size();
-  auto step = [&](std::size_t k, double& worst_d2, int& bad) {
-    const std::size_t i = range[k];
-    Vec3 a = f[i] * inv_m[i];
-    if constexpr (kGravity) a += g;
-    const Vec3 vi = v[i] + a * h_kick;
-    v[i] = vi;
-    if constexpr (kPredict) prediction.velocity[i] = vi + a * prediction.half_step_s;
-    x[i] += vi * h_drift;
-    f[i] = Vec3{};
-    const double d2 = norm_squared(x[i] - reference[i]);
-    worst_d2 = d2 > worst_d2 ? d2 : worst_d2;
-    bad |= !(d2 == d2);
+  // The largest squared displacement, and whether one is not finite (a NaN): merges that
+  // do not depend on the order (parallel_reduce).
+  struct Watch {
+    double worst_d2 = 0.0;
+    int non_finite = 0;
   };
-  if (worth_threads(n)) {
-    const int threads = thread_count();
-    const std::size_t pieces = loop_pieces(n, threads);
-    PieceQueues queues(pieces, threads);
-    DEM_OMP(omp parallel num_threads(threads) reduction(max : worst) reduction(| : non_finite))
-    queues.run(current_thread(), [&](std::size_t piece) {
-      const std::size_t end = piece_begin(n, piece + 1, pieces);
-      for (std::size_t k = piece_begin(n, piece, pieces); k < end; ++k) step(k, worst, non_finite);
-    });
-  } else {
-    for (std::size_t k = 0; k < n; ++k) step(k, worst, non_finite);
-  }
-  return non_finite != 0 || worst > limit_squared;
+  auto kick_drift_piece = [&](std::size_t first, std::size_t last, Watch& watch) {
+    double worst_d2 = watch.worst_d2;
+    int bad = watch.non_finite;
+    for (std::size_t k = first; k < last; ++k) {
+      const std::size_t i = range[k];
+      Vec3 a = f[i] * inv_m[i];
+      if constexpr (kGravity) a += g;
+      const Vec3 vi = v[i] + a * h_kick;
+      v[i] = vi;
+      if constexpr (kPredict) prediction.velocity[i] = vi + a * prediction.half_step_s;
+      x[i] += vi * h_drift;
+      f[i] = Vec3{};
+      const double d2 = norm_squared(x[i] - reference[i]);
+      worst_d2 = d2 > worst_d2 ? d2 : worst_d2;
+      bad |= !(d2 == d2);
+    }
+    watch = {worst_d2, bad};
+  };
+  auto merge = [](Watch& total, const Watch& part) {
+    total.worst_d2 = part.worst_d2 > total.worst_d2 ? part.worst_d2 : total.worst_d2;
+    total.non_finite |= part.non_finite;
+  };
+  const Watch watch = parallel_reduce(range.size(), Watch{}, kick_drift_piece, merge);
+  return watch.non_finite != 0 || watch.worst_d2 > limit_squared;
 }
 
 // w += h M / I (spheres: no orientation is needed, and no gyroscopic term).

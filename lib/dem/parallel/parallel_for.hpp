@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cstddef>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "dem/parallel/threads.hpp"
@@ -90,21 +91,51 @@ class PieceQueues {
 // The items [first, last) of piece k when `n` items are cut into `pieces` pieces.
 inline std::size_t piece_begin(std::size_t n, std::size_t k, std::size_t pieces) { return n * k / pieces; }
 
+// The loop over [0, n) in contiguous pieces, written once: body(first, last, partial) for
+// each piece [first, last), on the threads when worth it (loop_pieces pieces, PieceQueues),
+// else once for [0, n). Each thread folds its pieces into a partial of its own, started from
+// `identity`; the partials are then merged into the result by merge(result, partial), in an
+// order that depends on the threads. So the result is the same on any number of threads only
+// for a merge whose outcome does not depend on the order or the grouping (a maximum, a
+// minimum, an or: exact in floating point too). A sum is not such a merge: blocked_sum is.
+// An empty Partial (parallel_for) is not merged at all.
+template <class Partial, class PieceBody, class Merge>
+Partial parallel_reduce(std::size_t n, const Partial& identity, PieceBody&& body, Merge&& merge,
+                        std::size_t min_items = 0) {
+  Partial result = identity;
+  if (!worth_threads(n, min_items)) {
+    body(std::size_t{0}, n, result);
+    return result;
+  }
+  const int threads = thread_count();
+  const std::size_t pieces = loop_pieces(n, threads);
+  PieceQueues queues(pieces, threads);
+  DEM_OMP(omp parallel num_threads(threads)) {
+    Partial own = identity;
+    queues.run(current_thread(), [&](std::size_t k) { body(piece_begin(n, k, pieces), piece_begin(n, k + 1, pieces), own); });
+    if constexpr (!std::is_empty_v<Partial>) {
+      DEM_OMP(omp critical(dem_parallel_reduce))
+      merge(result, own);
+    }
+  }
+  (void)merge;  // (an empty Partial, or no OpenMP)
+  return result;
+}
+
 // body(i) for i in [0, n), in contiguous pieces over the threads when worth it.
 template <class Body>
 void parallel_for(std::size_t n, Body&& body, std::size_t min_items = 0) {
-  if (worth_threads(n, min_items)) {
-    const int threads = thread_count();
-    const std::size_t pieces = loop_pieces(n, threads);
-    PieceQueues queues(pieces, threads);
-    DEM_OMP(omp parallel num_threads(threads))
-    queues.run(current_thread(), [&](std::size_t k) {
-      const std::size_t end = piece_begin(n, k + 1, pieces);
-      for (std::size_t i = piece_begin(n, k, pieces); i < end; ++i) body(i);
-    });
-  } else {
+  if (!worth_threads(n, min_items)) {  // (the same as below; written out, it inlines better)
     for (std::size_t i = 0; i < n; ++i) body(i);
+    return;
   }
+  struct Nothing {};
+  parallel_reduce(
+      n, Nothing{},
+      [&](std::size_t first, std::size_t last, Nothing&) {
+        for (std::size_t i = first; i < last; ++i) body(i);
+      },
+      [](Nothing&, const Nothing&) {}, min_items);
 }
 
 // The block of a blocked sum: fixed, so that the order of the additions is too.
