@@ -214,15 +214,13 @@ class HertzJkr {
   // The force of a bonded pair (elastic plus damping), without touching any state: for
   // integrators that locate the bond events themselves.
   double bonded_force(double overlap_m, double normal_velocity_m_per_s) const {
-    return bonded_force_from_root(overlap_m, std::cbrt(cube_of_resolvent_root(overlap_m)), normal_velocity_m_per_s);
+    return bonded_force_parts_from_root(overlap_m, std::cbrt(cube_of_resolvent_root(overlap_m)))
+        .at(normal_velocity_m_per_s);
   }
-  // The same with the cube root u of contact_radius given.
-  double bonded_force_from_root(double overlap_m, double u, double normal_velocity_m_per_s) const {
-    return bonded_force_parts_from_root(overlap_m, u).at(normal_velocity_m_per_s);
-  }
-  // The bonded force in its two parts at one overlap: the elastic force and the damping
-  // coefficient damping_factor sqrt(a), F = elastic - coefficient v_n (for integrators that
-  // evaluate one configuration at several velocities).
+  // The bonded force in its two parts at one overlap, with the cube root u of contact_radius
+  // given: the elastic force and the damping coefficient damping_factor sqrt(a),
+  // F = elastic - coefficient v_n (for integrators that evaluate one configuration at several
+  // velocities).
   struct BondedForceParts {
     double elastic_n = 0.0;
     double damping_kg_per_s = 0.0;
