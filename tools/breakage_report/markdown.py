@@ -47,12 +47,21 @@ FIGURE_KINDS = {  # figure name stem (before "_<protocol>") -> what it shows; {c
 }
 
 
+def source_relative(path):
+    """`path` relative to this source tree when it lies inside it (the study records the
+    settling scene's absolute path; the report should not name the machine's folders)."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if path and os.path.isabs(path) and os.path.commonpath([root, os.path.abspath(path)]) == root:
+        return os.path.relpath(path, root)
+    return path
+
+
 def protocol_meaning(name, study):
     """What the initial-state protocol `name` is, in words; study: the settings of study.csv."""
     n0 = study.get("n0", "N0")
     size = study.get("perturbation_m", "").strip()
     size = f"about {g(fnum(size))} m" if finite(fnum(size)) else "a tiny amount"
-    settling = study.get("settling_scene", "").strip()
+    settling = source_relative(study.get("settling_scene", "").strip())
     return {
         "lattice": "the paper's scene as written: a perfect simple cubic lattice at exact contact, the wall at "
                    "full speed at t = 0 (deterministic, so one replica)",
