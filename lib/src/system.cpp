@@ -1,7 +1,9 @@
 #include "dem/system.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <fmt/format.h>
 #include <limits>
 #include <numbers>
@@ -452,47 +454,86 @@ void kick_particles(ParticleArrays& p, const Range& range, double h, const Vec3&
   });
 }
 
+// The largest squared displacement of a span of particles, and whether one is not finite
+// (a NaN): merges that do not depend on the order (parallel_reduce).
+struct DisplacementWatch {
+  double worst_d2 = 0.0;
+  int non_finite = 0;
+};
+
+// The step below for the particles range[first, last), folded into `watch`. Written per
+// component on pointers to unaliased doubles, as a function of its own (GCC honours
+// __restrict on parameters), so that the compiler vectorises it over contiguous particles
+// (an assignment of a whole Vec3 stops GCC's loop vectoriser); the same operations in the
+// same order as the Vec3 expressions, so the same bits. The largest d2 is kept as its bit
+// pattern: for numbers >= +0 (a sum of squares) the integers order as the doubles do, and an
+// integer maximum vectorises where a floating-point one may not be reordered. A NaN is caught
+// by the non-finite flag whatever its bits.
+template <bool kGravity, bool kPredict, class Range>
+void kick_drift_span(double* __restrict x, double* __restrict v, double* __restrict f, double* __restrict predicted,
+                     const double* __restrict reference, const double* __restrict inverse_mass, Range range,
+                     std::size_t first, std::size_t last, double h_kick, double h_drift, Vec3 g, double half_step,
+                     DisplacementWatch& watch) {
+  std::int64_t worst_bits = std::bit_cast<std::int64_t>(watch.worst_d2);
+  int bad = watch.non_finite;
+  for (std::size_t k = first; k < last; ++k) {
+    const std::size_t i = range[k];
+    const std::size_t c = 3 * i;
+    const double w = inverse_mass[i];
+    double ax = f[c] * w, ay = f[c + 1] * w, az = f[c + 2] * w;
+    if constexpr (kGravity) {
+      ax += g.x;
+      ay += g.y;
+      az += g.z;
+    }
+    const double vx = v[c] + ax * h_kick, vy = v[c + 1] + ay * h_kick, vz = v[c + 2] + az * h_kick;
+    v[c] = vx;
+    v[c + 1] = vy;
+    v[c + 2] = vz;
+    if constexpr (kPredict) {
+      predicted[c] = vx + ax * half_step;
+      predicted[c + 1] = vy + ay * half_step;
+      predicted[c + 2] = vz + az * half_step;
+    }
+    const double px = x[c] + vx * h_drift, py = x[c + 1] + vy * h_drift, pz = x[c + 2] + vz * h_drift;
+    x[c] = px;
+    x[c + 1] = py;
+    x[c + 2] = pz;
+    f[c] = 0.0;
+    f[c + 1] = 0.0;
+    f[c + 2] = 0.0;
+    const double dx = px - reference[c], dy = py - reference[c + 1], dz = pz - reference[c + 2];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    const std::int64_t d2_bits = std::bit_cast<std::int64_t>(d2);
+    worst_bits = d2_bits > worst_bits ? d2_bits : worst_bits;
+    bad |= !(d2 == d2);
+  }
+  watch = {std::bit_cast<double>(worst_bits), bad};
+}
+
 // The fused first half of a step (with, when asked, the velocity predicted at the step's
-// end from the same acceleration: VelocityPrediction). Returns true when some displacement since the last
-// neighbour build exceeds the limit or is not finite. Per particle, on the threads; the
-// largest displacement and the non-finite flag are reductions that do not depend on the
-// order (a maximum, an or).
+// end from the same acceleration: VelocityPrediction): v += h_kick (F/m + g), x += h_drift v,
+// F = 0. Returns true when some displacement since the last neighbour build exceeds the limit
+// or is not finite. Per particle, on the threads.
 template <bool kGravity, bool kPredict, class Range>
 bool kick_drift_particles(ParticleArrays& p, const Range& range, double h_kick, double h_drift, const Vec3& g,
                           const Vec3* reference, double limit_squared, const VelocityPrediction& prediction) {
-  Vec3* x = p.position.data();
-  Vec3* v = p.velocity.data();
-  Vec3* f = p.force.data();
+  static_assert(sizeof(Vec3) == 3 * sizeof(double), "kick_drift_span reads a Vec3 array as doubles");
+  double* x = &p.position.data()->x;
+  double* v = &p.velocity.data()->x;
+  double* f = &p.force.data()->x;
+  double* predicted = kPredict ? &prediction.velocity->x : nullptr;
+  const double* x0 = &reference->x;
   const double* inv_m = p.inverse_mass.data();
-  // The largest squared displacement, and whether one is not finite (a NaN): merges that
-  // do not depend on the order (parallel_reduce).
-  struct Watch {
-    double worst_d2 = 0.0;
-    int non_finite = 0;
+  auto piece = [&](std::size_t first, std::size_t last, DisplacementWatch& watch) {
+    kick_drift_span<kGravity, kPredict>(x, v, f, predicted, x0, inv_m, range, first, last, h_kick, h_drift, g,
+                                        prediction.half_step_s, watch);
   };
-  auto kick_drift_piece = [&](std::size_t first, std::size_t last, Watch& watch) {
-    double worst_d2 = watch.worst_d2;
-    int bad = watch.non_finite;
-    for (std::size_t k = first; k < last; ++k) {
-      const std::size_t i = range[k];
-      Vec3 a = f[i] * inv_m[i];
-      if constexpr (kGravity) a += g;
-      const Vec3 vi = v[i] + a * h_kick;
-      v[i] = vi;
-      if constexpr (kPredict) prediction.velocity[i] = vi + a * prediction.half_step_s;
-      x[i] += vi * h_drift;
-      f[i] = Vec3{};
-      const double d2 = norm_squared(x[i] - reference[i]);
-      worst_d2 = d2 > worst_d2 ? d2 : worst_d2;
-      bad |= !(d2 == d2);
-    }
-    watch = {worst_d2, bad};
-  };
-  auto merge = [](Watch& total, const Watch& part) {
+  auto merge = [](DisplacementWatch& total, const DisplacementWatch& part) {
     total.worst_d2 = part.worst_d2 > total.worst_d2 ? part.worst_d2 : total.worst_d2;
     total.non_finite |= part.non_finite;
   };
-  const Watch watch = parallel_reduce(range.size(), Watch{}, kick_drift_piece, merge);
+  const DisplacementWatch watch = parallel_reduce(range.size(), DisplacementWatch{}, piece, merge);
   return watch.non_finite != 0 || watch.worst_d2 > limit_squared;
 }
 
