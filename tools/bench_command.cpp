@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cerrno>
 #include <cmath>
@@ -21,6 +22,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -252,6 +254,37 @@ bool pin_to_core(int core, const cpu_set_t& original) {
   return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
 }
 
+// The time a cache line takes to go from core a to core b and back (ns, the mean over
+// `trips`): a thread pinned to b answers each store of one pinned to a (an atomic counter).
+// What one synchronisation between the two threads costs at least; on a virtual machine it
+// changes with where the host places the two virtual cores (docs/performance.md, "Scaling").
+// Returns a negative number where the system refuses the pinning.
+double cache_line_round_trip_ns(int core_a, int core_b, const cpu_set_t& original, long trips = 20000) {
+  std::atomic<long> flag{0};
+  std::atomic<bool> pinned_b{true};
+  std::thread answer([&] {
+    pinned_b = pin_to_core(core_b, original);
+    for (long i = 0; i < trips; ++i) {
+      while (flag.load(std::memory_order_acquire) != 2 * i + 1) {
+        if (!pinned_b.load()) return;
+      }
+      flag.store(2 * i + 2, std::memory_order_release);
+    }
+  });
+  const bool pinned_a = pin_to_core(core_a, original);
+  const auto start = std::chrono::steady_clock::now();
+  for (long i = 0; i < trips && pinned_b.load(); ++i) {
+    flag.store(2 * i + 1, std::memory_order_release);
+    while (flag.load(std::memory_order_acquire) != 2 * i + 2) {
+      if (!pinned_b.load()) break;
+    }
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  answer.join();
+  pin_to_core(-1, original);
+  return pinned_a && pinned_b ? seconds * 1e9 / static_cast<double>(trips) : -1.0;
+}
+
 // `dem bench --threads A,B,...`: the paper scene (and the 64^3 bed) at each thread count,
 // one System per scene and count, every one from the initial lattice. Results do not depend
 // on the thread count, so the systems of one scene follow the same trajectory bit for bit
@@ -297,6 +330,7 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
   std::printf("threads: ");
   for (std::size_t c = 0; c < counts.size(); ++c) std::printf("%s%d", c ? ", " : "", counts[c]);
   std::printf(" (this machine has %d cores)\n", available_cores());
+  std::vector<double> round_trips_ns;  // per window, between the first two cores
   for (int w = 0; w < request.windows; ++w) {
     for (Scaled& s : scenes) {
       for (std::size_t n = 0; n < counts.size(); ++n) {
@@ -310,6 +344,10 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
       for (std::size_t c = 0; c < cores.size(); ++c)
         if (pin_to_core(cores[c], original_cores)) pinned[k][c]->window(request.steps_per_window);
     pin_to_core(-1, original_cores);
+    if (cores.size() > 1) {
+      const double ns = cache_line_round_trip_ns(cores[0], cores[1], original_cores);
+      if (ns > 0.0) round_trips_ns.push_back(ns);
+    }
   }
   std::printf("%-48s %7s %11s %11s %11s %6s %8s\n", "case", "N", "p-steps/s", "min", "max", "steps", "rebuilds");
   for (const Scaled& s : scenes) {
@@ -331,6 +369,11 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   static_cast<unsigned long long>(r.rebuilds));
     }
   std::printf("p-steps/s: median over the windows\n");
+  if (!round_trips_ns.empty()) {
+    std::printf("round trip of a cache line between cores %d and %d, per window (ns):", cores[0], cores[1]);
+    for (const double ns : round_trips_ns) std::printf(" %.0f", ns);
+    std::printf("\n");
+  }
   bool all_same = true;
   for (std::size_t k = 0; k < scenes.size(); ++k) {
     const Scaled& s = scenes[k];
@@ -352,6 +395,9 @@ int thread_scaling(const BenchRequest& request, const Scene& paper, const Scene&
                   s.scene_name.c_str(), counts[c], counts[0], median(ratios),
                   *std::min_element(ratios.begin(), ratios.end()), *std::max_element(ratios.begin(), ratios.end()),
                   median(other.rates) / median(base.rates));
+      std::printf("  per window:");
+      for (const double r : ratios) std::printf(" %.3f", r);
+      std::printf("\n");
       // On the threads when some loop is at the grain: the particle loops count particles, the
       // pair loop a list's pairs (worth_threads, dem/parallel/parallel_for.hpp).
       std::size_t largest_loop = base.system->particles().size();
