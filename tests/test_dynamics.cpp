@@ -151,3 +151,59 @@ TEST_CASE("a bond's edge carries its formation time and the largest overlap it r
   // Snapped in with its approach energy, the pair overshoots the zero-load overlap delta0.
   CHECK(bond->max_overlap_m > 2.48386e-9);
 }
+
+// The fused kick-drift pass (System::kick_drift, vectorised over contiguous particles): one
+// particle in a bed at rest moves by exactly v h, all forces are cleared, and the pass asks for
+// a neighbour rebuild exactly when that particle's displacement from the list's reference
+// positions exceeds skin/2 (or is not finite). The moving particle is put first, in the middle
+// and last (the vector body and its remainder), in a bed of 37 particles (one thread: under the
+// grain) and of 2101 (above it, on 1 and 2 threads). Exact comparisons: x + v h is the same
+// operation in the test and in the pass; the bound is crossed by 1e-6 of skin/2 either way,
+// far above the rounding of a squared distance (1e-16 relative).
+TEST_CASE("the kick-drift moves, clears and asks for a rebuild exactly past skin/2") {
+  for (const int particles : {37, 2101}) {
+    for (const int threads : {1, 2}) {
+      if (particles < 2048 && threads > 1) continue;
+      set_thread_count(threads);
+      for (const double side : {-1.0, 1.0}) {
+        for (const int moving : {0, particles / 2, particles - 1}) {
+          CAPTURE(particles);
+          CAPTURE(threads);
+          CAPTURE(side);
+          CAPTURE(moving);
+          Scene scene = empty_box();
+          for (int k = 0; k < particles; ++k)  // 10 x 10 per layer at spacing 2 d: no contacts
+            scene.particles.push_back(particle({(1.0 + 2.0 * (k % 10)) * kDiameter, (1.0 + 2.0 * ((k / 10) % 10)) * kDiameter,
+                                                (1.0 + 2.0 * (k / 100)) * kDiameter}));
+          const double h = 1e-7;
+          const double displacement = 0.5 * scene.skin_m * (1.0 + side * 1e-6);
+          scene.particles[static_cast<std::size_t>(moving)].velocity_m_per_s = {0.6 * displacement / h, 0.0,
+                                                                                 -0.8 * displacement / h};
+          System system(scene);
+          const std::vector<Vec3> x0 = system.particles().position;
+          const std::vector<Vec3> v0 = system.particles().velocity;
+          for (Vec3& f : system.particles().force) f = {1.0, 2.0, 3.0};  // forces the pass reads, then clears
+          const bool due = system.kick_drift(0.0, h);
+          CHECK(due == (side > 0.0));
+          const ParticleArrays& p = system.particles();
+          std::size_t moved = 0, uncleared = 0;
+          for (std::size_t i = 0; i < p.size(); ++i) {
+            moved += !(p.position[i] == x0[i] + v0[i] * h);
+            uncleared += !(p.force[i] == Vec3{});
+          }
+          CHECK(moved == 0);
+          CHECK(uncleared == 0);
+        }
+      }
+      // A NaN velocity: due whatever the bound.
+      Scene scene = empty_box();
+      for (int k = 0; k < particles; ++k)
+        scene.particles.push_back(particle({(1.0 + 2.0 * (k % 10)) * kDiameter, (1.0 + 2.0 * ((k / 10) % 10)) * kDiameter,
+                                            (1.0 + 2.0 * (k / 100)) * kDiameter}));
+      System system(scene);
+      system.particles().velocity[static_cast<std::size_t>(particles / 3)].y = std::nan("");
+      CHECK(system.kick_drift(0.0, 1e-12));
+      set_thread_count(1);
+    }
+  }
+}
