@@ -461,14 +461,16 @@ struct DisplacementWatch {
   int non_finite = 0;
 };
 
-// The step below for the particles range[first, last), folded into `watch`. Written per
-// component on pointers to unaliased doubles, as a function of its own (GCC honours
-// __restrict on parameters), so that the compiler vectorises it over contiguous particles
-// (an assignment of a whole Vec3 stops GCC's loop vectoriser); the same operations in the
-// same order as the Vec3 expressions, so the same bits. The largest d2 is kept as its bit
-// pattern: for numbers >= +0 (a sum of squares) the integers order as the doubles do, and an
-// integer maximum vectorises where a floating-point one may not be reordered. A NaN is caught
-// by the non-finite flag whatever its bits.
+// The pass of kick_drift_particles (below) over the particles range[first, last), folded
+// into `watch`. The arrays must not overlap (positions, velocities, forces, predicted
+// velocities and reference positions are separate vectors). Written per component on
+// __restrict pointers, as a function of its own (GCC honours __restrict on parameters only),
+// so that the compiler vectorises it over contiguous particles (an assignment of a whole Vec3
+// stops GCC's loop vectoriser); the same operations in the same order as the Vec3
+// expressions, so the same bits. The largest d2 is kept as its bit pattern: for numbers >= +0
+// (a sum of squares) the integers order as the doubles do, and an integer maximum vectorises
+// where a floating-point one may not be reordered. A NaN is caught by the non-finite flag
+// whatever its bits.
 template <bool kGravity, bool kPredict, class Range>
 void kick_drift_span(double* __restrict x, double* __restrict v, double* __restrict f, double* __restrict predicted,
                      const double* __restrict reference, const double* __restrict inverse_mass, Range range,
