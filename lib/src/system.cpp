@@ -464,9 +464,10 @@ struct DisplacementWatch {
 // The pass of kick_drift_particles (below) over the particles range[first, last), folded
 // into `watch`. The arrays must not overlap (positions, velocities, forces, predicted
 // velocities and reference positions are separate vectors). Written per component on
-// __restrict pointers, as a function of its own (GCC honours __restrict on parameters only),
-// so that the compiler vectorises it over contiguous particles (an assignment of a whole Vec3
-// stops GCC's loop vectoriser); the same operations in the same order as the Vec3
+// __restrict pointers, as a function of its own (with __restrict locals inside the lambda
+// GCC 12 still kept it scalar), so that the compiler vectorises it over contiguous particles
+// (an assignment of a whole Vec3 stops GCC's loop vectoriser); the same operations in the same
+// order as the Vec3
 // expressions, so the same bits. The largest d2 is kept as its bit pattern: for numbers >= +0
 // (a sum of squares) the integers order as the doubles do, and an integer maximum vectorises
 // where a floating-point one may not be reordered. A NaN is caught by the non-finite flag
