@@ -467,11 +467,10 @@ struct DisplacementWatch {
 // __restrict pointers, as a function of its own (with __restrict locals inside the lambda
 // GCC 12 still kept it scalar), so that the compiler vectorises it over contiguous particles
 // (an assignment of a whole Vec3 stops GCC's loop vectoriser); the same operations in the same
-// order as the Vec3
-// expressions, so the same bits. The largest d2 is kept as its bit pattern: for numbers >= +0
-// (a sum of squares) the integers order as the doubles do, and an integer maximum vectorises
-// where a floating-point one may not be reordered. A NaN is caught by the non-finite flag
-// whatever its bits.
+// order as the Vec3 expressions, so the same bits. The largest d2 is kept as its bit pattern:
+// for numbers >= +0 (a sum of squares) the integers order as the doubles do, and an integer
+// maximum vectorises where a floating-point one may not be reordered. A NaN is caught by the
+// non-finite flag whatever its bits.
 template <bool kGravity, bool kPredict, class Range>
 void kick_drift_span(double* __restrict x, double* __restrict v, double* __restrict f, double* __restrict predicted,
                      const double* __restrict reference, const double* __restrict inverse_mass, Range range,
