@@ -33,6 +33,8 @@ dem_add_test(test_step_size_controller test_main.cpp test_step_size_controller.c
 dem_add_test(test_reversible_substep test_main.cpp test_reversible_substep.cpp)
 # The neighbour build: the same lists for 1-4 threads, the brute force's pairs (issue 11).
 dem_add_test(test_neighbor_threads test_main.cpp test_neighbor_threads.cpp)
+# Neighbour lists re-centred with the bed's common motion, against a brute-force search.
+dem_add_test(test_neighbor_recentre test_main.cpp test_neighbor_recentre.cpp)
 # Incremental neighbour updates against a brute-force search.
 dem_add_test(test_neighbor_update test_main.cpp test_neighbor_update.cpp)
 # Threads (issue 11, point 1): the same state, bit for bit, at 1, 2 and 4 threads.

@@ -503,11 +503,12 @@ int run_command(const RunRequest& request) {
   const std::uint64_t advanced = particle_steps_now.total() - particle_steps_at_start.total();
   const std::uint64_t ballistic = particle_steps_now.ballistic - particle_steps_at_start.ballistic;
   std::printf("  wall time %.3f s, %.3g particle-steps/s (%.1f %% ballistic; %llu particle-steps), %llu neighbour "
-              "rebuilds\n",
+              "rebuilds, %llu re-centred\n",
               wall_s, static_cast<double>(advanced) / std::max(wall_s, 1e-9),
               advanced ? 100.0 * static_cast<double>(ballistic) / static_cast<double>(advanced) : 0.0,
               static_cast<unsigned long long>(advanced),
-              static_cast<unsigned long long>(system->neighbor_search().build_count()));
+              static_cast<unsigned long long>(system->neighbor_search().build_count()),
+              static_cast<unsigned long long>(system->neighbor_search().recentre_count()));
   return status;
 }
 

@@ -196,7 +196,11 @@ class System {
 
  private:
   void record_initial_bonds(const Scene& scene);
-  void rebuild_neighbors();
+  void rebuild_neighbors();  // a build (at the start, after positions were set: no displacement check)
+  void refresh_neighbors();  // after a drift: a re-centring when it holds, else a build
+  void check_displacements() const;  // a non-finite state or a step beyond skin/2: NumericalError
+  void check_finite() const;         // a non-finite state: NumericalError
+  void build_neighbor_lists();
   // neighbor.reorder = "cells" and the coming build is the K-th since the last reordering.
   bool reorder_due() const;
   // Applies `order` to everything keyed by engine index, then tells the listeners. The caller

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -80,7 +81,7 @@ int NeighborSearch::threads_for(std::size_t n) {
 bool NeighborSearch::needs_rebuild(const ParticleArrays& particles) const {
   if (position_at_build_.size() != particles.size()) return true;
   const Vec3* x = particles.position.data();
-  const Vec3* x0 = position_at_build_.data();
+  const Vec3* x0 = reference_positions().data();
   const std::size_t n = particles.size();
   const double limit = half_skin_squared_;
   // An or: the same for any split of the particles (parallel_reduce). A piece stops at its
@@ -419,7 +420,73 @@ void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lis
     }
     join_ranges(lists, threads);
   }
+  clear_shift();
   ++build_count_;
+}
+
+void NeighborSearch::shift_references(const Vec3& shift) {
+  const std::size_t n = position_at_build_.size();
+  reference_.resize(n);
+  const Vec3* from = position_at_build_.data();
+  Vec3* to = reference_.data();
+  parallel_for(n, [&](std::size_t i) { to[i] = from[i] + shift; });
+  reference_shift_ = shift;
+  shifted_ = true;
+}
+
+bool NeighborSearch::recentre(const ParticleArrays& particles) {
+  const std::size_t n = particles.size();
+  if (position_at_build_.size() != n || n == 0) return false;
+  const Vec3* x = particles.position.data();
+  const Vec3* build = position_at_build_.data();
+  // The box of the displacements from the build positions (order-free extremes; a NaN fails
+  // the test below).
+  struct Box {
+    Vec3 low{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+             std::numeric_limits<double>::infinity()};
+    Vec3 high = -low;
+  };
+  const auto widen = [](Box& b, const Vec3& d) {
+    b.low = {std::min(b.low.x, d.x), std::min(b.low.y, d.y), std::min(b.low.z, d.z)};
+    b.high = {std::max(b.high.x, d.x), std::max(b.high.y, d.y), std::max(b.high.z, d.z)};
+  };
+  const Box box = parallel_reduce(
+      n, Box{},
+      [&](std::size_t first, std::size_t last, Box& b) {
+        for (std::size_t i = first; i < last; ++i) widen(b, x[i] - build[i]);
+      },
+      [](Box& total, const Box& part) {
+        total.low = {std::min(total.low.x, part.low.x), std::min(total.low.y, part.low.y), std::min(total.low.z, part.low.z)};
+        total.high = {std::max(total.high.x, part.high.x), std::max(total.high.y, part.high.y),
+                      std::max(total.high.z, part.high.z)};
+      });
+  const Vec3 shift = 0.5 * (box.low + box.high);
+  // Every particle within the allowed distance of its new reference, computed as it would be
+  // stored (an and: order-free; a NaN fails).
+  const double allowed = kRecentreFraction * kRecentreFraction * half_skin_squared_;
+  const bool beyond = parallel_reduce(
+      n, false,
+      [&](std::size_t first, std::size_t last, bool& found) {
+        if (found) return;
+        for (std::size_t i = first; i < last; ++i)
+          if (!(norm_squared(x[i] - (build[i] + shift)) <= allowed)) {
+            found = true;
+            return;
+          }
+      },
+      [](bool& total, bool part) { total = total || part; });
+  if (beyond) return false;
+  shift_references(shift);
+  ++recentre_count_;
+  return true;
+}
+
+void NeighborSearch::restore_reference_shift(const std::optional<Vec3>& shift, std::uint64_t recentres) {
+  recentre_count_ = recentres;
+  if (shift)
+    shift_references(*shift);
+  else
+    clear_shift();
 }
 
 }  // namespace dem

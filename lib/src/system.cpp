@@ -285,6 +285,50 @@ double System::mechanical_energy() const {
 }
 
 void System::rebuild_neighbors() {
+  check_finite();
+  build_neighbor_lists();
+}
+
+// After a drift: the reference positions moved with the bed when that keeps every particle
+// near its own (NeighborSearch::recentre; the lists stay complete), else a rebuild. The
+// incremental updates keep their own reference positions and do not re-centre.
+void System::refresh_neighbors() {
+  check_displacements();
+  if (!incremental_ && neighbors_.recentre(particles_)) {
+    // The walls' candidates anew, at the new reference positions (as after a build, where
+    // they are the positions): a particle stays within skin/2 of its reference until the
+    // next refresh, inside the candidates' margin of a skin. At the references, a resumed
+    // run selects the same ones (System::load_state).
+    const std::vector<Vec3>& at = neighbors_.reference_positions();
+    if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m, nullptr, &at);
+    if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m, nullptr, &at);
+    return;
+  }
+  build_neighbor_lists();
+}
+
+void System::check_displacements() const {
+  check_finite();
+  // A rebuild is due once a displacement from the reference positions exceeds skin/2; if one
+  // is beyond the whole skin, the particle moved more than skin/2 within a single step (the
+  // references stay put between refreshes), and could have passed a neighbour outside the
+  // list unseen: the trajectory cannot be trusted.
+  const auto& reference = neighbors_.reference_positions();
+  if (reference.size() != particles_.size()) return;
+  const double skin = scene_.skin_m;
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    const double moved = norm(particles_.position[i] - reference[i]);
+    if (moved > skin) {
+      throw NumericalError(fmt::format("particle {} moved {:.4g} m from its neighbour-list reference position, more "
+                                       "than the skin {:.4g} m: it crossed more than half the skin in one step "
+                                       "(speed {:.4g} m/s), so a contact may have been missed, at t = {:.9g} s",
+                                       particles_.id[i], moved, skin, norm(particles_.velocity[i]), time_s_),
+                           time_s_);
+    }
+  }
+}
+
+void System::check_finite() const {
   const std::int64_t bad = NeighborSearch::first_non_finite(particles_);
   if (bad >= 0) {
     const auto i = static_cast<std::size_t>(bad);
@@ -294,23 +338,9 @@ void System::rebuild_neighbors() {
                                      particles_.id[i], time_s_, x.x, x.y, x.z, v.x, v.y, v.z),
                          time_s_);
   }
-  // A rebuild is due once a displacement exceeds skin/2; if one is beyond the whole skin,
-  // the particle moved more than skin/2 within a single step, and could have passed a
-  // neighbour outside the list unseen: the trajectory cannot be trusted.
-  const auto& reference = neighbors_.reference_positions();
-  if (reference.size() == particles_.size()) {
-    const double skin = scene_.skin_m;
-    for (std::size_t i = 0; i < particles_.size(); ++i) {
-      const double moved = norm(particles_.position[i] - reference[i]);
-      if (moved > skin) {
-        throw NumericalError(fmt::format("particle {} moved {:.4g} m since the last neighbour rebuild, more than the "
-                                         "skin {:.4g} m: it crossed more than half the skin in one step (speed {:.4g} "
-                                         "m/s), so a contact may have been missed, at t = {:.9g} s",
-                                         particles_.id[i], moved, skin, norm(particles_.velocity[i]), time_s_),
-                             time_s_);
-      }
-    }
-  }
+}
+
+void System::build_neighbor_lists() {
   for (const auto& term : pair_terms_) term->stash_history(particles_);  // by particle id
   const bool reorder = reorder_due();
   if (reorder) reorder_particles(ParticleOrder::from_old_of_new(neighbors_.cell_order(particles_)));
@@ -601,7 +631,7 @@ void System::finish_drift(bool rebuild_due) {
   if (restricted_)
     rebuild_pending_ = true;  // the other particles are not up to date: rebuild in unrestrict()
   else
-    rebuild_neighbors();
+    refresh_neighbors();
 }
 
 void System::restrict_to(const std::vector<std::uint32_t>& active) {
@@ -630,7 +660,7 @@ void System::unrestrict() {
   const bool pending = rebuild_pending_;
   rebuild_pending_ = false;
   if (pending || neighbors_.needs_rebuild(particles_)) {
-    rebuild_neighbors();
+    refresh_neighbors();
   } else {
     for (std::size_t c = 0; c < pair_terms_.size(); ++c)
       if (!pair_terms_[c]->bonding()) {
@@ -651,8 +681,15 @@ void System::save_state(StateRecord& r) const {
   r.set("velocity", particles_.velocity, "m/s", "particle velocities, engine order");
   r.set("force", particles_.force, "N",
         "contact and wall forces of the last evaluation, engine order (velocity Verlet's saw the half-step velocity)");
-  r.set("reference_position", neighbors_.reference_positions(), "m",
+  r.set("reference_position", neighbors_.build_positions(), "m",
         "positions at the last neighbour build, engine order");
+  // Both written in every checkpoint (a checkpoint slot of the file is rewritten in place, so
+  // a key left out would keep an older checkpoint's value).
+  const std::optional<Vec3> shift = neighbors_.reference_shift();
+  r.set("reference_shift", std::vector<Vec3>{shift.value_or(Vec3{})}, "m",
+        "the bed's common displacement the neighbour lists' reference positions moved by since the build");
+  r.set("reference_shifted", std::uint64_t{shift.has_value()}, "1", "1: the reference positions are shifted");
+  r.set("neighbor_recentres", neighbors_.recentre_count());
   r.set("wall_work", wall_work_j_, "J");
   r.set("wall_power", wall_power_w_, "W");
   r.set("wall_power_time", wall_power_time_s_, "s");
@@ -757,9 +794,21 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
   // own canonical order, neighbor_update.hpp), rebuilt from them here.
   if (incremental_) incremental_->rebuild_all(particles_, neighbors_, pair_lists_);
   for (std::size_t c = 0; c < pair_terms_.size(); ++c) pair_terms_[c]->attach(pair_lists_[c], particles_);
-  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m);
-  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m);
   neighbors_.restore_build_count(r.count("neighbor_builds"));
+  // The reference positions moved with the bed since the build (NeighborSearch::recentre);
+  // files from before the re-centring (2026-12-25) hold neither: no shift.
+  std::optional<Vec3> shift;
+  if (r.has("reference_shifted") && r.count("reference_shifted") != 0) {
+    const auto& u = r.get<std::vector<Vec3>>("reference_shift");
+    if (u.size() != 1) fail("reference_shift: expected one vector");
+    shift = u.front();
+  }
+  if (shift && incremental_) fail("reference_shift with incremental neighbour updates (they do not re-centre)");
+  neighbors_.restore_reference_shift(shift, r.has("neighbor_recentres") ? r.count("neighbor_recentres") : 0);
+  // The walls' candidates at the reference positions, as the run had them (refresh_neighbors).
+  const std::vector<Vec3>& at = neighbors_.reference_positions();
+  if (bottom_wall_) bottom_wall_->select_candidates(particles_, scene_.skin_m, nullptr, &at);
+  if (top_wall_) top_wall_->select_candidates(particles_, scene_.skin_m, nullptr, &at);
 
   particles_.position = position;
   particles_.velocity = velocity;

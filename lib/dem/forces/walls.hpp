@@ -34,13 +34,16 @@ class BottomWall {
   virtual std::string law_name() const = 0;
   virtual bool needs_rotation() const = 0;
 
-  // Particles whose surface is within `skin` of the wall's highest position (of all, or of
-  // the listed ones).
-  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
+  // The particles (of all, or of the listed ones) whose surface is within `skin` of the wall's
+  // highest position, at their positions, or at `at` (the neighbour lists' reference
+  // positions, NeighborSearch::recentre) when given.
+  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr,
+                         const std::vector<Vec3>* at = nullptr) {
     candidates_.clear();
     const double reach = motion_->highest_position() + skin_m;
+    const std::vector<Vec3>& x = at ? *at : particles.position;
     auto consider = [&](std::size_t i) {
-      if (particles.position[i].z - particles.radius[i] < reach) candidates_.push_back(static_cast<std::uint32_t>(i));
+      if (x[i].z - particles.radius[i] < reach) candidates_.push_back(static_cast<std::uint32_t>(i));
     };
     if (among) {
       for (const std::uint32_t i : *among) consider(i);
@@ -288,10 +291,13 @@ class TopWall {
   explicit TopWall(double z_m) : z_(z_m) {}
   double z() const { return z_; }
 
-  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr) {
+  // As BottomWall::select_candidates.
+  void select_candidates(const ParticleArrays& particles, double skin_m, const std::vector<std::uint32_t>* among = nullptr,
+                         const std::vector<Vec3>* at = nullptr) {
     candidates_.clear();
+    const std::vector<Vec3>& x = at ? *at : particles.position;
     auto consider = [&](std::size_t i) {
-      if (particles.position[i].z + particles.radius[i] > z_ - skin_m) candidates_.push_back(static_cast<std::uint32_t>(i));
+      if (x[i].z + particles.radius[i] > z_ - skin_m) candidates_.push_back(static_cast<std::uint32_t>(i));
     };
     if (among) {
       for (const std::uint32_t i : *among) consider(i);

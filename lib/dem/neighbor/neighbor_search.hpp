@@ -6,14 +6,26 @@
 // (largest interaction range + skin) wide, so a half stencil of 13 neighbouring cells plus
 // the own cell finds every pair within range. Pairs are sorted into one PairList per
 // pair class (a pair class is an unordered pair of materials; each has its own contact
-// law). A rebuild is needed once some particle has moved more than skin/2 since the last
-// one (then no pair can have come within range unseen).
+// law). A rebuild is needed once some particle has moved more than skin/2 from its reference
+// position (then no pair can have come within range unseen).
+//
+// The reference positions move with the bed (recentre()): a bed shaken as a whole moves
+// together, and what can bring a pair within range is only the particles' motion relative to
+// one another. The lists built at positions P_i hold every pair with |P_i - P_j - s| below
+// range + skin (s the pair's periodic shift). For any one vector U, if every particle is
+// within skin/2 of P_i + U, a pair not listed has
+//     |x_i - x_j - s| >= |P_i - P_j - s| - |x_i - P_i - U| - |x_j - P_j - U| > range,
+// so the lists stay complete. The reference positions are P_i + U, and U may be changed
+// whenever every particle is within skin/2 of its new reference: recentre() moves U to the
+// centre of the box of the displacements, and keeps it when that leaves every particle within
+// kRecentreFraction of skin/2 (else a rebuild is due). U is 0 after every build.
 //
 // With threads (dem/parallel/threads.hpp) the build bins by a stable counting sort over
 // fixed blocks of particles and generates the pairs of contiguous ranges of cells into
 // per-range lists joined in cell order, so the lists are the same, row for row and entry for
 // entry, for every thread count (docs/performance.md, "Neighbour build with threads").
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "dem/neighbor/pair_list.hpp"
@@ -78,18 +90,46 @@ class NeighborSearch {
   // for any thread count (a stable counting sort). For ParticleOrder (dem/particle_order.hpp).
   const std::vector<std::uint32_t>& cell_order(ParticleArrays& particles);
 
-  // Positions at the last build, and the squared displacement, (skin/2)^2, beyond which a
-  // rebuild is due (for callers that fuse the check into their own pass).
-  const std::vector<Vec3>& reference_positions() const { return position_at_build_; }
+  // The reference positions (the positions at the last build, plus the common shift U), and
+  // the squared displacement from them, (skin/2)^2, beyond which a rebuild is due (for
+  // callers that fuse the check into their own pass).
+  const std::vector<Vec3>& reference_positions() const { return shifted_ ? reference_ : position_at_build_; }
   double rebuild_displacement_squared() const { return half_skin_squared_; }
+
+  // When a rebuild is due: moves the reference positions by the bed's common displacement
+  // (the header's argument) and returns true when every particle is then within
+  // kRecentreFraction of skin/2 of its reference; else changes nothing and returns false (a
+  // rebuild is due). The lists stay as they are. A function of the positions alone, the same
+  // on any number of threads (its extremes are order-free).
+  bool recentre(const ParticleArrays& particles);
+  // Kept below 1 so that a re-centring leaves room to move: one that left a particle at
+  // skin/2 would be followed by another within a step or two. (On the paper's bed, 0.1
+  // periods: 182 rebuilds without re-centring; 76, 50 and 42 with 0.5, 0.75 and 0.9;
+  // docs/performance.md, "Neighbour lists that move with the bed".)
+  static constexpr double kRecentreFraction = 0.75;
+  // The positions of the last build, and the common shift U since, if it was re-centred
+  // (checkpoints).
+  const std::vector<Vec3>& build_positions() const { return position_at_build_; }
+  std::optional<Vec3> reference_shift() const { return shifted_ ? std::optional<Vec3>(reference_shift_) : std::nullopt; }
+  // After a build from the checkpoint's build positions: the reference positions P_i + U as
+  // recentre() made them (the same arithmetic, the same bits).
+  void restore_reference_shift(const std::optional<Vec3>& shift, std::uint64_t recentres);
+  std::uint64_t recentre_count() const { return recentre_count_; }
 
   // Index of a particle whose position is not finite, or -1.
   static std::int64_t first_non_finite(const ParticleArrays& particles);
 
   // For incremental updates (dem/neighbor/neighbor_update.hpp): all reference positions, or
   // particle i's (re-binned at x), and an update counted as a build.
-  void set_reference_positions(const std::vector<Vec3>& x) { position_at_build_ = x; }
-  void set_reference_position(std::size_t i, const Vec3& x) { position_at_build_[i] = x; }
+  // (Incremental updates do not re-centre: their reference positions are the build positions.)
+  void set_reference_positions(const std::vector<Vec3>& x) {
+    position_at_build_ = x;
+    clear_shift();
+  }
+  void set_reference_position(std::size_t i, const Vec3& x) {
+    clear_shift();
+    position_at_build_[i] = x;
+  }
   void count_build() { ++build_count_; }
 
   std::uint64_t build_count() const { return build_count_; }
@@ -105,6 +145,12 @@ class NeighborSearch {
     double x_size = 0.0, y_size = 0.0, z_size = 0.0, z_min = 0.0;
     std::size_t cells() const { return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny) * static_cast<std::size_t>(nz); }
   };
+  void clear_shift() {
+    shifted_ = false;
+    reference_shift_ = Vec3{};
+  }
+  // reference_ = P + shift, particle by particle.
+  void shift_references(const Vec3& shift);
   // Threads for a pass over n particles: thread_count(), fewer for small beds.
   static int threads_for(std::size_t n);
   // Wraps x and y into the box; the grid of the particles' z slab.
@@ -123,7 +169,11 @@ class NeighborSearch {
   double largest_range_m_ = 0.0;
   double cell_min_size_m_ = 0.0;
   double half_skin_squared_ = 0.0;
-  std::vector<Vec3> position_at_build_;
+  std::vector<Vec3> position_at_build_;  // P
+  std::vector<Vec3> reference_;          // P + reference_shift_, when shifted_
+  Vec3 reference_shift_{};               // U
+  bool shifted_ = false;                 // a re-centring since the last build
+  std::uint64_t recentre_count_ = 0;
   std::vector<std::uint32_t> cell_start_;     // particles of cell c: cell_particle_[cell_start_[c] ..)
   std::vector<std::uint32_t> cell_particle_;
   std::vector<std::uint32_t> particle_cell_;
