@@ -223,6 +223,29 @@ TEST_CASE("the paper scene with friction (torques, slip histories) gives the sam
 
 // The default thread count honours OMP_NUM_THREADS (tools/test.sh sets it to 1 so that the
 // tests ctest runs at once do not share the cores between more threads than there are).
+TEST_CASE("threads_for: one rule for every threaded loop (the grain, at most one thread per quarter grain)") {
+  const int saved = thread_count();
+  set_thread_count(8);
+  if (thread_count() == 8) {  // (without OpenMP the count stays 1)
+    CHECK(threads_for(kDefaultParallelMinItems - 1) == 1);  // below the grain: the calling thread
+    CHECK(threads_for(kDefaultParallelMinItems) == 4);      // at it: one thread per 512 items
+    CHECK(threads_for(2 * kDefaultParallelMinItems) == 8);
+    CHECK(threads_for(std::size_t{1} << 20) == 8);          // never more than the process's
+    CHECK(threads_for(15, 16) == 1);                        // a loop of blocks, its own grain
+    CHECK(threads_for(16, 16) == 4);
+    CHECK(worth_threads(kDefaultParallelMinItems));
+    CHECK_FALSE(worth_threads(kDefaultParallelMinItems - 1));
+    set_parallel_min_items(64);  // as tests lower it: 16 items a thread
+    CHECK(threads_for(63) == 1);
+    CHECK(threads_for(64) == 4);
+    CHECK(threads_for(400) == 8);
+    set_parallel_min_items(kDefaultParallelMinItems);
+  }
+  set_thread_count(1);
+  CHECK(threads_for(std::size_t{1} << 20) == 1);
+  set_thread_count(saved);
+}
+
 TEST_CASE("the default thread count: OMP_NUM_THREADS when it holds a positive count, else every core") {
   const char* saved = std::getenv("OMP_NUM_THREADS");
   const std::string kept = saved ? saved : "";

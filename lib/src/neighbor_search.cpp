@@ -21,10 +21,6 @@ int cell_index_along(double coordinate, double origin, double cell_size, int cel
   return static_cast<int>(std::clamp(c, 0.0, static_cast<double>(cell_count - 1)));
 }
 
-// Particles per thread below which a pass uses fewer threads (a thread's start costs about
-// what a few hundred particles' binning does).
-constexpr std::size_t kParticlesPerThread = 512;
-
 // Block b of `blocks` equal contiguous blocks of [0, n).
 std::size_t block_begin(std::size_t n, int b, int blocks) {
   return n * static_cast<std::size_t>(b) / static_cast<std::size_t>(blocks);
@@ -70,12 +66,6 @@ NeighborSearch::NeighborSearch(NeighborSearchConfig config)
     throw std::invalid_argument("neighbour grid: the periodic box must be at least 3 interaction ranges (" +
                                 std::to_string(cell_min_size_m_) + " m each) wide in x and y");
   }
-}
-
-int NeighborSearch::threads_for(std::size_t n) {
-  if (n < parallel_min_items()) return 1;  // the process's grain (dem/parallel/threads.hpp)
-  const std::size_t most = std::max<std::size_t>(1, n / kParticlesPerThread);
-  return static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(std::max(1, thread_count())), most));
 }
 
 bool NeighborSearch::needs_rebuild(const ParticleArrays& particles) const {
@@ -364,7 +354,7 @@ NeighborSearch::Grid NeighborSearch::wrap_and_grid(ParticleArrays& particles, in
 }
 
 const std::vector<std::uint32_t>& NeighborSearch::cell_order(ParticleArrays& particles) {
-  const int threads = threads_for(particles.size());
+  const int threads = dem::threads_for(particles.size());  // (dem/parallel/parallel_for.hpp)
   const Grid grid = wrap_and_grid(particles, threads);
   if (threads == 1)
     bin_serial(particles, grid);
@@ -375,7 +365,7 @@ const std::vector<std::uint32_t>& NeighborSearch::cell_order(ParticleArrays& par
 
 void NeighborSearch::build(ParticleArrays& particles, std::vector<PairList>& lists) {
   const std::size_t n = particles.size();
-  const int threads = threads_for(n);
+  const int threads = dem::threads_for(n);
   const Grid grid = wrap_and_grid(particles, threads);
   const std::size_t cells = grid.cells();
 

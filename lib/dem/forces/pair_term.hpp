@@ -513,7 +513,7 @@ class PairTerm final : public std::conditional_t<Law::kBonding, BondingPairTermO
   void accumulate_pairs(ParticleArrays& particles, const PeriodicImages& images, double time_s, OverlapWatch& watch,
                         double dt) {
     const std::size_t rows = list_->row_count();
-    const int threads = worth_threads(list_->pair_count()) ? thread_count() : 1;
+    const int threads = threads_for(list_->pair_count());
     chunks_.resize(threads == 1 ? 1 : static_cast<std::size_t>(threads) * kChunksPerThread);
     for (PairChunk& c : chunks_) c.reset();
     if (threads == 1) {

@@ -151,8 +151,6 @@ class NeighborSearch {
   }
   // reference_ = P + shift, particle by particle.
   void shift_references(const Vec3& shift);
-  // Threads for a pass over n particles: thread_count(), fewer for small beds.
-  static int threads_for(std::size_t n);
   // Wraps x and y into the box; the grid of the particles' z slab.
   Grid wrap_and_grid(ParticleArrays& particles, int threads) const;
   void bin_serial(const ParticleArrays& particles, const Grid& grid);

@@ -27,12 +27,22 @@ namespace dem {
 // The most threads a process may be given (run.threads, --threads).
 constexpr int kMaxThreadCount = 1024;
 
-// Whether a loop over `items` items goes to the threads: at least parallel_min_items() of them
-// (threads.hpp: smaller loops lose more to starting the team than they gain), or `min_items`
-// when given (a loop whose items are blocks of work).
-inline bool worth_threads(std::size_t items, std::size_t min_items = 0) {
-  return items >= (min_items > 0 ? min_items : parallel_min_items()) && thread_count() > 1;
+// The threads a loop over `items` items is given, the one rule of every threaded loop: one
+// below the grain, parallel_min_items() (threads.hpp: smaller loops lose more to starting the
+// team than they gain), or `min_items` when given (a loop whose items are blocks of work);
+// above it thread_count(), but at most one thread per quarter grain, so that on a node of
+// many cores a loop just above the grain is not cut into pieces too small to pay for their
+// threads (at the default grain 512 particles a thread, about what a thread's start costs in
+// binning). Up to 4 threads, a loop at or above the grain gets them all.
+inline int threads_for(std::size_t items, std::size_t min_items = 0) {
+  const std::size_t grain = min_items > 0 ? min_items : parallel_min_items();
+  const int threads = thread_count();
+  if (items < grain || threads <= 1) return 1;
+  const std::size_t per_thread = std::max<std::size_t>(1, grain / 4);
+  return static_cast<int>(std::min(static_cast<std::size_t>(threads), std::max<std::size_t>(1, items / per_thread)));
 }
+// Whether a loop over `items` items goes to the threads (threads_for).
+inline bool worth_threads(std::size_t items, std::size_t min_items = 0) { return threads_for(items, min_items) > 1; }
 
 // The number of pieces a loop over `n` items is cut into on `threads` threads:
 // kPiecesPerThread per thread (fewer for a loop of fewer items). Which thread works on an
@@ -103,11 +113,11 @@ template <class Partial, class PieceBody, class Merge>
 Partial parallel_reduce(std::size_t n, const Partial& identity, PieceBody&& body, Merge&& merge,
                         std::size_t min_items = 0) {
   Partial result = identity;
-  if (!worth_threads(n, min_items)) {
+  const int threads = threads_for(n, min_items);
+  if (threads <= 1) {
     body(std::size_t{0}, n, result);
     return result;
   }
-  const int threads = thread_count();
   const std::size_t pieces = loop_pieces(n, threads);
   PieceQueues queues(pieces, threads);
   DEM_OMP(omp parallel num_threads(threads)) {
