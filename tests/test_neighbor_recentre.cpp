@@ -215,6 +215,12 @@ TEST_CASE("recentre keeps a translated bed's lists and refuses motion within the
   // A position that is not finite: refused.
   spread.position[5].x = NAN;
   CHECK_FALSE(search.recentre(spread));
+  // A bed that drifted sideways by more than half a period: refused (a build wraps it).
+  ParticleArrays sideways = bed.particles;
+  for (Vec3& x : sideways.position) x.x += 0.51 * bed.config.x_length_m;
+  CHECK_FALSE(search.recentre(sideways));
+  for (Vec3& x : sideways.position) x.x -= 0.02 * bed.config.x_length_m;  // 0.49 periods
+  CHECK(search.recentre(sideways));
   // A build clears the shift.
   search.build(moved, lists);
   CHECK_FALSE(search.reference_shift().has_value());

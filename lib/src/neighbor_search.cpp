@@ -451,6 +451,9 @@ bool NeighborSearch::recentre(const ParticleArrays& particles) {
                       std::max(total.high.z, part.high.z)};
       });
   const Vec3 shift = 0.5 * (box.low + box.high);
+  // A bed that drifts sideways is built anew once it has drifted half a period: the build
+  // wraps the positions into the box, so they stay near it as without re-centring.
+  if (!(std::abs(shift.x) <= 0.5 * config_.x_length_m && std::abs(shift.y) <= 0.5 * config_.y_length_m)) return false;
   // Every particle within the allowed distance of its new reference, computed as it would be
   // stored (an and: order-free; a NaN fails).
   const double allowed = kRecentreFraction * kRecentreFraction * half_skin_squared_;

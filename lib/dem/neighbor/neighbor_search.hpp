@@ -98,8 +98,8 @@ class NeighborSearch {
 
   // When a rebuild is due: moves the reference positions by the bed's common displacement
   // (the header's argument) and returns true when every particle is then within
-  // kRecentreFraction of skin/2 of its reference; else changes nothing and returns false (a
-  // rebuild is due). The lists stay as they are. A function of the positions alone, the same
+  // kRecentreFraction of skin/2 of its reference (and the shift is within half a period in x
+  // and y); else changes nothing and returns false (a rebuild is due). The lists stay as they are. A function of the positions alone, the same
   // on any number of threads (its extremes are order-free).
   bool recentre(const ParticleArrays& particles);
   // Kept below 1 so that a re-centring leaves room to move: one that left a particle at
