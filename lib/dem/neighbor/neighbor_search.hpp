@@ -98,14 +98,16 @@ class NeighborSearch {
 
   // When a rebuild is due: moves the reference positions by the bed's common displacement
   // (the header's argument) and returns true when every particle is then within
-  // kRecentreFraction of skin/2 of its reference (and the shift is within half a period in x
-  // and y); else changes nothing and returns false (a rebuild is due). The lists stay as they are. A function of the positions alone, the same
-  // on any number of threads (its extremes are order-free).
+  // kRecentreFraction of skin/2 of its reference and the shift is within half a period in x
+  // and y; else changes nothing and returns false (a rebuild is due). The lists stay as they
+  // are. A function of the positions alone, the same on any number of threads (its extremes
+  // are order-free).
   bool recentre(const ParticleArrays& particles);
   // Kept below 1 so that a re-centring leaves room to move: one that left a particle at
   // skin/2 would be followed by another within a step or two. (On the paper's bed, 0.1
-  // periods: 182 rebuilds without re-centring; 76, 50 and 42 with 0.5, 0.75 and 0.9;
-  // docs/performance.md, "Neighbour lists that move with the bed".)
+  // periods: 182 builds without re-centring; 76, 50 and 42 with 0.5, 0.75 and 0.9, the
+  // wall time the same within 1 % for the last two: docs/performance.md, "Neighbour lists
+  // that move with the bed".)
   static constexpr double kRecentreFraction = 0.75;
   // The positions of the last build, and the common shift U since, if it was re-centred
   // (checkpoints).
