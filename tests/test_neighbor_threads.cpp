@@ -21,6 +21,7 @@
 #include "dem/parallel/threads.hpp"
 #include "dem/scene/scene_loader.hpp"
 #include "dem/system.hpp"
+#include "listed_pairs.hpp"
 #include "random_beds.hpp"
 #include "scene_builders.hpp"
 
@@ -42,30 +43,6 @@ struct ThreadCountGuard {
   ThreadCountGuard(const ThreadCountGuard&) = delete;
   ThreadCountGuard& operator=(const ThreadCountGuard&) = delete;
 };
-
-// Uniform in [0, 1) from 53 bits of the engine's output (portable, unlike the distributions).
-
-// A pair as an unordered key: (smaller index, larger index, image of the larger one's copy
-// seen from the smaller one). A listed (i, j, image) with i > j is (j, i, 8 - image): the
-// mirrored shift (PeriodicImages::code(-sx, -sy) = 8 - code(sx, sy)).
-using PairKey = std::tuple<std::size_t, std::uint32_t, std::uint32_t, unsigned>;  // class, i, j, image
-
-std::vector<PairKey> listed_pairs(const std::vector<PairList>& lists) {
-  std::vector<PairKey> pairs;
-  for (std::size_t c = 0; c < lists.size(); ++c) {
-    const PairList& list = lists[c];
-    for (std::size_t r = 0; r < list.row_count(); ++r) {
-      const std::uint32_t i = list.row_particle[r];
-      for (std::uint32_t k = list.row_begin[r]; k < list.row_begin[r + 1]; ++k) {
-        const std::uint32_t j = list.neighbor[k] & kNeighborIndexMask;
-        const unsigned image = list.neighbor[k] >> kNeighborIndexBits;
-        pairs.emplace_back(c, std::min(i, j), std::max(i, j), i < j ? image : 8u - image);
-      }
-    }
-  }
-  std::sort(pairs.begin(), pairs.end());
-  return pairs;
-}
 
 // Every pair of particles, every one of the 9 images, against each class's reach
 // (range + skin), with the positions the build left (x and y wrapped).
