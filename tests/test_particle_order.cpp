@@ -51,12 +51,14 @@ const char* const kReorderCells = "neighbor.reorder=\"cells\"";
 const char* const kEveryBuild = "neighbor.reorder_every=1";
 
 #ifdef DEM_TEST_SHORT
-// Under the sanitizers: half the runs, still long enough for neighbour builds (and so
-// reorderings) after the first (at 0.2 m/s the settling bed's particles cross half the skin
-// after 2.5e-5 s).
-const char* const kPaperPeriods = "run.periods=0.002";  // 631 steps
+// Under the sanitizers: runs still long enough for neighbour builds (and so reorderings)
+// after the first. At 0.2 m/s the settling bed's particles cross half the skin after 2.5e-5
+// s, so half its run. The paper's bed keeps its full 0.004 periods: its lists are re-centred
+// while it moves with the wall (docs/physics.md, "Neighbour lists"), and in 0.002 periods its
+// particles do not move half a skin relative to one another (one build, at t = 0).
+const char* const kPaperPeriods = "run.periods=0.004";
 const char* const kSettlingTime = "run.time=3e-5";
-const char* const kFrictionPeriods = "run.periods=0.002";
+const char* const kFrictionPeriods = "run.periods=0.004";
 #else
 const char* const kPaperPeriods = "run.periods=0.004";  // 1262 fixed steps, the first ruptures
 const char* const kSettlingTime = "run.time=6e-5";      // 1891 fixed steps, lists rebuilt during the run
