@@ -50,20 +50,14 @@ const std::vector<IntegratorKind> kKinds = {IntegratorKind::fixed, IntegratorKin
 const char* const kReorderCells = "neighbor.reorder=\"cells\"";
 const char* const kEveryBuild = "neighbor.reorder_every=1";
 
-#ifdef DEM_TEST_SHORT
-// Under the sanitizers: runs still long enough for neighbour builds (and so reorderings)
-// after the first. At 0.2 m/s the settling bed's particles cross half the skin after 2.5e-5
-// s, so half its run. The paper's bed keeps its full 0.004 periods: its lists are re-centred
-// while it moves with the wall (docs/physics.md, "Neighbour lists"), and in 0.002 periods its
-// particles do not move half a skin relative to one another (one build, at t = 0).
-const char* const kPaperPeriods = "run.periods=0.004";
-const char* const kSettlingTime = "run.time=3e-5";
-const char* const kFrictionPeriods = "run.periods=0.004";
-#else
-const char* const kPaperPeriods = "run.periods=0.004";  // 1262 fixed steps, the first ruptures
-const char* const kSettlingTime = "run.time=6e-5";      // 1891 fixed steps, lists rebuilt during the run
+// Runs long enough for neighbour builds (and so reorderings) after the first, at t = 0. The
+// lists are re-centred while a bed moves as a whole (docs/physics.md, "Neighbour lists"), so
+// a build needs the particles to move half a skin relative to one another: the paper's bed
+// and the settling bed (0.2 m/s in random directions) do within these runs, and did not
+// within half of them. So the same lengths under the sanitizers.
+const char* const kPaperPeriods = "run.periods=0.004";     // 1262 fixed steps, the first ruptures
+const char* const kSettlingTime = "run.time=6e-5";         // 1891 fixed steps, lists rebuilt during the run
 const char* const kFrictionPeriods = "run.periods=0.004";  // 1262 steps: the wall's first shock, its contacts with histories
-#endif
 
 Scene load(const std::string& scene_file, std::vector<std::string> overrides) {
   return load_scene_file(std::string(DEM_SOURCE_DIR) + "/data/scenes/" + scene_file, overrides);
