@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "dem/forces/walls.hpp"
+#include "dem/integrators/integrator.hpp"
 #include "dem/integrators/velocity_verlet.hpp"
 #include "dem/neighbor/neighbor_search.hpp"
 #include "dem/parallel/threads.hpp"
@@ -252,32 +253,37 @@ TEST_CASE("the paper's bed re-centres its lists as it is shaken, and no contact 
   CHECK(wall_contacts_seen > 0);
 }
 
-TEST_CASE("a bed falling as a whole onto the wall is re-centred, not rebuilt, and meets the wall through its candidates") {
+namespace {
+
+// The lattice (spacing d: no contact, so no relative motion) lifted until its lowest surface
+// is 4 d (40 skins) above the wall's highest position and thrown down at 4 m/s: it falls as a
+// whole until it meets the rising wall (after ~7600 steps). No particle is a wall candidate
+// of the first build: only the re-centrings' re-selections can find the wall contacts. The
+// state is checked after every `chunk` base steps (the hybrid's free particles are on their
+// paths only at the ends of its intervals); `kind`: "fixed" or "hybrid" (incremental lists).
+void falling_bed(const std::string& kind, int chunk) {
   const std::string source = std::getenv("DEM_SOURCE_DIR") ? std::getenv("DEM_SOURCE_DIR") : DEM_SOURCE_DIR;
-  const Scene scene = load_scene_file(source + "/data/scenes/paper_no_cohesion.toml",
-                                      {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4", "domain.y_length=8e-4"});
+  const Scene scene =
+      load_scene_file(source + "/data/scenes/paper_no_cohesion.toml",
+                      {"particles.lattice.counts=[8,8,8]", "domain.x_length=8e-4", "domain.y_length=8e-4", "integrator.kind=" + kind});
   System sys(scene);
   REQUIRE(sys.bottom_wall() != nullptr);
-  // The lattice (spacing d: no contact, so no relative motion) lifted until its lowest
-  // surface is 4 d (40 skins) above the wall's highest position and thrown down at 4 m/s: it
-  // falls as a whole until it meets the rising wall (after ~7600 steps). No particle is a
-  // wall candidate of the first build: only the re-centrings' re-selections can find the
-  // contacts.
   std::vector<Vec3> x = sys.particles().position, v(x.size(), Vec3{0.0, 0.0, -4.0});
   double lowest = INFINITY;
   for (std::size_t i = 0; i < x.size(); ++i) lowest = std::min(lowest, x[i].z - sys.particles().radius[i]);
   const double lift = sys.bottom_wall()->motion().highest_position() + 4.0 * kDiameter - lowest;
   for (Vec3& p : x) p.z += lift;
   sys.set_particle_state(x, v, 0.0);
+  const auto integrator = make_integrator(scene, sys);
   REQUIRE(sys.bottom_wall()->candidates().empty());
   const std::uint64_t builds_at_start = sys.neighbor_search().build_count();
   std::uint64_t builds_before_wall = 0, recentres_before_wall = 0;
-  VelocityVerlet verlet(sys.default_time_step());
+  const double dt = sys.default_time_step();
   const double contact = sys.pair_terms()[0]->contact_distance();
   const PeriodicImages& images = sys.images();
   std::size_t wall_contacts_seen = 0, steps_to_wall = 0;
-  for (int s = 1; s <= 9000; ++s) {
-    verlet.step(sys);
+  for (int s = chunk; s <= 9000; s += chunk) {
+    integrator->advance_to(sys, static_cast<double>(s) * dt, ~std::uint64_t{0});
     const ParticleArrays& p = sys.particles();
     const double z_wall = sys.bottom_wall()->motion().position(sys.time());
     std::size_t on_wall = 0;
@@ -300,12 +306,10 @@ TEST_CASE("a bed falling as a whole onto the wall is re-centred, not rebuilt, an
   }
   const NeighborSearch& search = sys.neighbor_search();
   const std::uint64_t builds = search.build_count() - builds_at_start;
-  MESSAGE("falling 8^3 bed, 9000 steps: wall reached after " << steps_to_wall << " steps, with "
-                                                             << builds_before_wall << " builds and "
-                                                             << recentres_before_wall << " re-centrings; in all "
-                                                             << builds << " builds, " << search.recentre_count()
-                                                             << " re-centrings; " << wall_contacts_seen
-                                                             << " wall contacts checked");
+  MESSAGE("falling 8^3 bed, " << kind << ", 9000 steps: wall reached after " << steps_to_wall << " steps, with "
+                              << builds_before_wall << " builds and " << recentres_before_wall
+                              << " re-centrings; in all " << builds << " builds, " << search.recentre_count()
+                              << " re-centrings; " << wall_contacts_seen << " wall contacts checked");
   CHECK(steps_to_wall > 0);
   CHECK(wall_contacts_seen > 0);
   // The fall (~35 skins) is all common motion: re-centrings (one per skin/2), no build until
@@ -313,4 +317,14 @@ TEST_CASE("a bed falling as a whole onto the wall is re-centred, not rebuilt, an
   CHECK(builds_before_wall == 0);
   CHECK(recentres_before_wall > 50);
   CHECK(builds > 0);  // the bed deforms on the wall: its relative motion forces builds
+}
+
+}  // namespace
+
+TEST_CASE("a bed falling as a whole onto the wall is re-centred, not rebuilt, and meets the wall through its candidates") {
+  falling_bed("fixed", 1);
+}
+
+TEST_CASE("the same with the hybrid's incremental lists, checked at the ends of its intervals") {
+  falling_bed("hybrid", 64);
 }

@@ -290,11 +290,13 @@ void System::rebuild_neighbors() {
 }
 
 // After a drift: the reference positions moved with the bed when that keeps every particle
-// near its own (NeighborSearch::recentre; the lists stay complete), else a rebuild. The
-// incremental updates keep their own reference positions and do not re-centre.
+// near its own (NeighborSearch::recentre; the lists stay complete), else a rebuild. With
+// incremental updates the argument holds for their per-particle references as well (the
+// shift changes no difference r_a - r_b); their cells are those of the unshifted
+// references, so after a re-centring the next rebuild re-bins every particle.
 void System::refresh_neighbors() {
   check_displacements();
-  if (!incremental_ && neighbors_.recentre(particles_)) {
+  if (neighbors_.recentre(particles_)) {
     // The walls' candidates anew, at the new reference positions (as after a build, where
     // they are the positions): a particle stays within skin/2 of its reference until the
     // next refresh, inside the candidates' margin of a skin. At the references, a resumed
@@ -344,8 +346,8 @@ void System::build_neighbor_lists() {
   for (const auto& term : pair_terms_) term->stash_history(particles_);  // by particle id
   const bool reorder = reorder_due();
   if (reorder) reorder_particles(ParticleOrder::from_old_of_new(neighbors_.cell_order(particles_)));
-  if (incremental_ && reorder)
-    incremental_->rebuild_all(particles_, neighbors_, pair_lists_);  // all indices changed
+  if (incremental_ && (reorder || neighbors_.reference_shift()))
+    incremental_->rebuild_all(particles_, neighbors_, pair_lists_);  // all indices changed, or the cells stale
   else if (incremental_)
     incremental_->update(particles_, neighbors_, pair_lists_);
   else
@@ -803,7 +805,6 @@ void System::load_state(const StateRecord& r, std::span<const graph::BondEvent> 
     if (u.size() != 1) fail("reference_shift: expected one vector");
     shift = u.front();
   }
-  if (shift && incremental_) fail("reference_shift with incremental neighbour updates (they do not re-centre)");
   neighbors_.restore_reference_shift(shift, r.has("neighbor_recentres") ? r.count("neighbor_recentres") : 0);
   // The walls' candidates at the reference positions, as the run had them (refresh_neighbors).
   const std::vector<Vec3>& at = neighbors_.reference_positions();

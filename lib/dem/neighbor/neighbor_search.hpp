@@ -123,7 +123,8 @@ class NeighborSearch {
 
   // For incremental updates (dem/neighbor/neighbor_update.hpp): all reference positions, or
   // particle i's (re-binned at x), and an update counted as a build.
-  // (Incremental updates do not re-centre: their reference positions are the build positions.)
+  // (Either clears a re-centring's shift: NeighborUpdate sets them at its rebuilds, which
+  // re-bin every particle after a re-centring, System::build_neighbor_lists.)
   void set_reference_positions(const std::vector<Vec3>& x) {
     position_at_build_ = x;
     clear_shift();
