@@ -98,6 +98,16 @@ MovingBed moving_bed() {
   return bed;
 }
 
+// Pairs closer than `contact` at the present positions (every pair, every image).
+std::size_t touching_pairs(const ParticleArrays& p, const PeriodicImages& images, double contact) {
+  std::size_t touching = 0;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t j = i + 1; j < p.size(); ++j)
+      for (unsigned image = 0; image < 9; ++image)
+        touching += norm_squared(p.position[i] - (p.position[j] + images.shift[image])) < contact * contact;
+  return touching;
+}
+
 enum class Refresh { recentre_or_build, build_only, never };
 
 struct Walk {
@@ -229,11 +239,7 @@ TEST_CASE("the paper's bed re-centres its lists as it is shaken, and no contact 
     if (s % 10 != 0) continue;
     const ParticleArrays& p = sys.particles();
     // Every pair closer than the contact distance, by brute force, against the lists' count.
-    std::size_t touching = 0;
-    for (std::size_t i = 0; i < p.size(); ++i)
-      for (std::size_t j = i + 1; j < p.size(); ++j)
-        for (unsigned image = 0; image < 9; ++image)
-          touching += norm_squared(p.position[i] - (p.position[j] + images.shift[image])) < contact * contact;
+    const std::size_t touching = touching_pairs(p, images, contact);
     CHECK(sys.pair_terms()[0]->count_contacts(p, images) == touching);
     // Every particle below the wall's surface, against the wall's candidates.
     const double z_wall = sys.bottom_wall()->motion().position(sys.time());
@@ -295,14 +301,7 @@ void falling_bed(const std::string& kind, int chunk) {
       recentres_before_wall = sys.neighbor_search().recentre_count();
     }
     wall_contacts_seen += on_wall;
-    if (s % 100 == 0) {
-      std::size_t touching = 0;
-      for (std::size_t i = 0; i < p.size(); ++i)
-        for (std::size_t j = i + 1; j < p.size(); ++j)
-          for (unsigned image = 0; image < 9; ++image)
-            touching += norm_squared(p.position[i] - (p.position[j] + images.shift[image])) < contact * contact;
-      CHECK(sys.pair_terms()[0]->count_contacts(p, images) == touching);
-    }
+    if (s % 100 == 0) CHECK(sys.pair_terms()[0]->count_contacts(p, images) == touching_pairs(p, images, contact));
   }
   const NeighborSearch& search = sys.neighbor_search();
   const std::uint64_t builds = search.build_count() - builds_at_start;
