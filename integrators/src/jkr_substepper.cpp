@@ -106,12 +106,27 @@ void JkrSubstepper::pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>&
   const std::size_t count = pairs_.size();
   unit.resize(count);
   overlap.resize(count);
+  const ActivePair* pairs = pairs_.data();
+  const Vec3* position = x.data();
+  Vec3* unit_vector = unit.data();
+  double* delta = overlap.data();
+  if (laws_.size() == 1) {  // one contact distance: vectorised as in accelerations()
+    const double contact_distance = laws_.front().contact_distance();
+#pragma omp simd
+    for (std::size_t q = 0; q < count; ++q) {
+      const Vec3 d = position[pairs[q].slot_i] - (position[pairs[q].slot_j] + pairs[q].image);
+      const double r = norm(d);
+      unit_vector[q] = d * (1.0 / r);
+      delta[q] = contact_distance - r;
+    }
+    return;
+  }
   for (std::size_t q = 0; q < count; ++q) {
-    const ActivePair& p = pairs_[q];
-    const Vec3 d = x[p.slot_i] - (x[p.slot_j] + p.image);
+    const ActivePair& p = pairs[q];
+    const Vec3 d = position[p.slot_i] - (position[p.slot_j] + p.image);
     const double r = norm(d);
-    unit[q] = d * (1.0 / r);
-    overlap[q] = law(p).contact_distance() - r;
+    unit_vector[q] = d * (1.0 / r);
+    delta[q] = law(p).contact_distance() - r;
   }
 }
 
@@ -131,10 +146,25 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& unit, const std::vect
   if (!parts_current) {
     root_.resize(count);
     pair_parts_.resize(count);
-    for (std::size_t q = 0; q < count; ++q) root_[q] = law(pairs_[q]).cube_of_resolvent_root(overlap[q]);
-    for (std::size_t q = 0; q < count; ++q) root_[q] = std::cbrt(root_[q]);
-    for (std::size_t q = 0; q < count; ++q)
-      pair_parts_[q] = law(pairs_[q]).bonded_force_parts_from_root(overlap[q], root_[q]);
+    double* root = root_.data();
+    const double* delta = overlap.data();
+    HertzJkr::BondedForceParts* parts = pair_parts_.data();
+    if (laws_.size() == 1) {
+      // One law for all pairs (a term of uniform sizes): its constants held, the two stages of
+      // square roots and divisions are vectorised over the pairs (omp simd; IEEE square roots and
+      // divisions are correctly rounded in a vector lane as in a scalar, and no multiply-add
+      // is contracted, so the same bits as the scalar loops below).
+      const HertzJkr uniform = laws_.front();
+#pragma omp simd
+      for (std::size_t q = 0; q < count; ++q) root[q] = uniform.cube_of_resolvent_root(delta[q]);
+      for (std::size_t q = 0; q < count; ++q) root[q] = std::cbrt(root[q]);
+#pragma omp simd
+      for (std::size_t q = 0; q < count; ++q) parts[q] = uniform.bonded_force_parts_from_root(delta[q], root[q]);
+    } else {
+      for (std::size_t q = 0; q < count; ++q) root[q] = law(pairs_[q]).cube_of_resolvent_root(delta[q]);
+      for (std::size_t q = 0; q < count; ++q) root[q] = std::cbrt(root[q]);
+      for (std::size_t q = 0; q < count; ++q) parts[q] = law(pairs_[q]).bonded_force_parts_from_root(delta[q], root[q]);
+    }
   }
   std::fill(a.begin(), a.end(), Vec3{});
   for (std::size_t q = 0; q < count; ++q) {
