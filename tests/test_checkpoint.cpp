@@ -220,6 +220,41 @@ TEST_CASE("RunWriter: checkpoints alternate between two slots; the latest is rea
   CHECK(g.events.empty());  // this checkpoint has no event count: no cohesion, no events kept
 }
 
+// A slot is rewritten in place. An entry that an older checkpoint in the slot had and this
+// one lacks must not be read back with the older value (a component that writes an entry
+// only in some states: reference_shift was one, docs/output.md).
+TEST_CASE("RunWriter: a checkpoint slot rewritten with fewer entries keeps none of the older ones") {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const std::string path = temp_file("stale.h5");
+  auto checkpoint = [](double t, bool shifted) {
+    Checkpoint c;
+    c.run.set("samples", std::uint64_t{0});
+    c.system.set("time", t, "s");
+    if (shifted) {
+      c.system.set("shift", 1.5e-5, "m");
+      c.system.set("shifted_count", std::uint64_t{7});
+      c.system.set("offsets", std::vector<Vec3>(3, Vec3{1.0, 2.0, 3.0}), "m");
+      c.integrator.set("note", std::string("from a shifted state"));
+    }
+    return c;
+  };
+  {
+    RunWriter w(path, metadata(2), two_columns());
+    w.write_checkpoint(checkpoint(1.0, true));   // slot 0
+    w.write_checkpoint(checkpoint(2.0, true));   // slot 1
+    w.write_checkpoint(checkpoint(3.0, false));  // slot 0 again, without the shift's entries
+  }
+  const RunFile f = read_run_file(path);
+  REQUIRE(f.checkpoint.has_value());
+  CHECK(f.checkpoint->system.real("time") == 3.0);
+  CHECK_FALSE(f.checkpoint->system.has("shift"));
+  CHECK_FALSE(f.checkpoint->system.has("shifted_count"));
+  CHECK_FALSE(f.checkpoint->system.has("offsets"));
+  CHECK_FALSE(f.checkpoint->integrator.has("note"));
+  CHECK(f.checkpoint->system.entries().size() == 1);
+  CHECK(f.checkpoint->integrator.entries().empty());
+}
+
 TEST_CASE("read_run_file refuses a missing file and a file that is not HDF5") {
   CHECK_THROWS_AS(read_run_file(temp_file("absent.h5")), std::runtime_error);
   const std::string text = temp_file("text.h5");

@@ -334,8 +334,29 @@ std::uint64_t record_bytes(const StateRecord& r) {
   return bytes;
 }
 
-// A StateRecord as one group: scalars as attributes, arrays as datasets.
+// Names of the attributes of an object.
+std::vector<std::string> attribute_names(hid_t obj, const std::string& path, const std::string& where) {
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5A_info_t*, void* data) -> herr_t {
+    static_cast<std::vector<std::string>*>(data)->emplace_back(name);
+    return 0;
+  };
+  hsize_t index = 0;
+  check(H5Aiterate2(obj, H5_INDEX_NAME, H5_ITER_INC, &index, collect, &names), path, "H5Aiterate2(" + where + ")");
+  return names;
+}
+
+std::vector<std::string> link_names(hid_t group, const std::string& path, const std::string& where);
+
+// A StateRecord as one group: scalars as attributes, arrays as datasets. The group may hold
+// an older record (a checkpoint slot is rewritten in place): its entries that this record
+// lacks are deleted, since the reader takes every attribute and dataset of the group as an
+// entry, and a component may write an entry only in some states.
 void write_record(hid_t group, const StateRecord& r, bool checksums, const std::string& path, const std::string& where) {
+  for (const std::string& name : attribute_names(group, path, where))
+    if (!r.has(name)) check(H5Adelete(group, name.c_str()), path, "H5Adelete(" + where + "@" + name + ")");
+  for (const std::string& name : link_names(group, path, where))
+    if (!r.has(name)) check(H5Ldelete(group, name.c_str(), H5P_DEFAULT), path, "H5Ldelete(" + where + name + ")");
   for (const auto& [name, entry] : r.entries()) {
     const auto& value = entry.value;
     if (const auto* d = std::get_if<double>(&value)) {
