@@ -214,7 +214,14 @@ TEST_CASE("recentre keeps a translated bed's lists and refuses motion within the
   CHECK_FALSE(search.recentre(sideways));
   for (Vec3& x : sideways.position) x.x -= 0.02 * bed.config.x_length_m;  // 0.49 periods
   CHECK(search.recentre(sideways));
+  // One particle's reference set while shifted (an incremental update that does not re-bin
+  // every particle after a re-centring) is refused; all of them clear the shift.
+  CHECK_THROWS_AS(search.set_reference_position(0, sideways.position[0]), std::logic_error);
+  search.set_reference_positions(sideways.position);
+  CHECK_FALSE(search.reference_shift().has_value());
+  search.set_reference_position(0, sideways.position[0]);
   // A build clears the shift.
+  REQUIRE(search.recentre(moved));
   search.build(moved, lists);
   CHECK_FALSE(search.reference_shift().has_value());
   CHECK(search.reference_positions() == moved.position);

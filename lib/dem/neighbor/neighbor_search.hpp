@@ -26,6 +26,7 @@
 // entry, for every thread count (docs/performance.md, "Neighbour build with threads").
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <vector>
 
 #include "dem/neighbor/pair_list.hpp"
@@ -123,14 +124,17 @@ class NeighborSearch {
 
   // For incremental updates (dem/neighbor/neighbor_update.hpp): all reference positions, or
   // particle i's (re-binned at x), and an update counted as a build.
-  // (Either clears a re-centring's shift: NeighborUpdate sets them at its rebuilds, which
-  // re-bin every particle after a re-centring, System::build_neighbor_lists.)
+  // All of them clears a re-centring's shift. One of them is refused while the references
+  // are shifted (the others' would lose the shift): after a re-centring every particle is
+  // re-binned (NeighborUpdate::rebuild_all, as System::build_neighbor_lists does).
   void set_reference_positions(const std::vector<Vec3>& x) {
     position_at_build_ = x;
     clear_shift();
   }
   void set_reference_position(std::size_t i, const Vec3& x) {
-    clear_shift();
+    if (shifted_)
+      throw std::logic_error("NeighborSearch::set_reference_position: the reference positions are shifted by a "
+                             "re-centring; re-bin every particle instead (NeighborUpdate::rebuild_all)");
     position_at_build_[i] = x;
   }
   void count_build() { ++build_count_; }
