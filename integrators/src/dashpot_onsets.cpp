@@ -57,6 +57,10 @@ void DashpotOnsets::refresh_pick(const System& system) {
   // from the linear pair lists at each neighbour rebuild (every step in restricted mode,
   // where the lists are the hybrid's filtered copies).
   const ParticleArrays& p = system.particles();
+  if (system.cohesive_particles().empty()) {  // no pair has a cohesive particle (a granular gas)
+    picked_.clear();
+    return;
+  }
   const std::uint64_t build = system.neighbor_search().build_count();
   std::size_t listed = 0;  // with the build count, tells a list restored from a checkpoint
   for (const auto& term : system.pair_terms()) listed += term->pair_list()->neighbor.size();
