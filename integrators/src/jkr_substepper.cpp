@@ -110,23 +110,21 @@ void JkrSubstepper::pair_geometry(const std::vector<Vec3>& x, std::vector<Vec3>&
   const Vec3* position = x.data();
   Vec3* unit_vector = unit.data();
   double* delta = overlap.data();
-  if (laws_.size() == 1) {  // one contact distance: vectorised as in accelerations()
-    const double contact_distance = laws_.front().contact_distance();
+  // Vectorised over the pairs (omp simd), as the stages of accelerations() are.
+  auto stage = [&](const auto& contact_distance_of) {
 #pragma omp simd
     for (std::size_t q = 0; q < count; ++q) {
       const Vec3 d = position[pairs[q].slot_i] - (position[pairs[q].slot_j] + pairs[q].image);
       const double r = norm(d);
       unit_vector[q] = d * (1.0 / r);
-      delta[q] = contact_distance - r;
+      delta[q] = contact_distance_of(q) - r;
     }
-    return;
-  }
-  for (std::size_t q = 0; q < count; ++q) {
-    const ActivePair& p = pairs[q];
-    const Vec3 d = position[p.slot_i] - (position[p.slot_j] + p.image);
-    const double r = norm(d);
-    unit_vector[q] = d * (1.0 / r);
-    delta[q] = law(p).contact_distance() - r;
+  };
+  if (laws_.size() == 1) {
+    const double contact_distance = laws_.front().contact_distance();
+    stage([&](std::size_t) { return contact_distance; });
+  } else {
+    stage([&](std::size_t q) { return law(pairs[q]).contact_distance(); });
   }
 }
 
@@ -149,21 +147,23 @@ void JkrSubstepper::accelerations(const std::vector<Vec3>& unit, const std::vect
     double* root = root_.data();
     const double* delta = overlap.data();
     HertzJkr::BondedForceParts* parts = pair_parts_.data();
+    // The two stages of square roots and divisions vectorised over the pairs (omp simd), the
+    // cube root between them scalar (std::cbrt). IEEE square roots and divisions are correctly
+    // rounded in a vector lane as in a scalar, and no multiply-add is contracted, so the bits
+    // are those of HertzJkr::bonded_force. One law for all pairs (a term of uniform sizes) is
+    // held in a local copy: its constants stay in registers.
+    auto stages = [&](const auto& law_of) {
+#pragma omp simd
+      for (std::size_t q = 0; q < count; ++q) root[q] = law_of(q).cube_of_resolvent_root(delta[q]);
+      for (std::size_t q = 0; q < count; ++q) root[q] = std::cbrt(root[q]);
+#pragma omp simd
+      for (std::size_t q = 0; q < count; ++q) parts[q] = law_of(q).bonded_force_parts_from_root(delta[q], root[q]);
+    };
     if (laws_.size() == 1) {
-      // One law for all pairs (a term of uniform sizes): its constants held, the two stages of
-      // square roots and divisions are vectorised over the pairs (omp simd; IEEE square roots and
-      // divisions are correctly rounded in a vector lane as in a scalar, and no multiply-add
-      // is contracted, so the same bits as the scalar loops below).
       const HertzJkr uniform = laws_.front();
-#pragma omp simd
-      for (std::size_t q = 0; q < count; ++q) root[q] = uniform.cube_of_resolvent_root(delta[q]);
-      for (std::size_t q = 0; q < count; ++q) root[q] = std::cbrt(root[q]);
-#pragma omp simd
-      for (std::size_t q = 0; q < count; ++q) parts[q] = uniform.bonded_force_parts_from_root(delta[q], root[q]);
+      stages([&](std::size_t) -> const HertzJkr& { return uniform; });
     } else {
-      for (std::size_t q = 0; q < count; ++q) root[q] = law(pairs_[q]).cube_of_resolvent_root(delta[q]);
-      for (std::size_t q = 0; q < count; ++q) root[q] = std::cbrt(root[q]);
-      for (std::size_t q = 0; q < count; ++q) parts[q] = law(pairs_[q]).bonded_force_parts_from_root(delta[q], root[q]);
+      stages([&](std::size_t q) -> const HertzJkr& { return law(pairs_[q]); });
     }
   }
   std::fill(a.begin(), a.end(), Vec3{});
