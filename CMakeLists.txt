@@ -40,10 +40,10 @@ endif()
 # with or without FMA hardware.
 target_compile_options(dem_compile_options INTERFACE -ffp-contract=off)
 # Math functions need not set errno (dem reads errno only after system calls): a square root
-# is then one instruction that a loop can vectorise (the JKR sub-stepper's stages,
-# docs/performance.md, "The JKR sub-stepper's stages vectorised"). It changes no result: a
-# square root is correctly rounded either way, and a NaN from a negative argument is caught
-# as before (System::check_finite).
+# is then one instruction that a loop can vectorise (the JKR sub-stepper's stages;
+# docs/performance.md, "Multirate at the finest fixed accuracy, seventh round"). It changes
+# no result: a square root is correctly rounded either way, and a NaN from a negative
+# argument is caught as before (System::check_finite).
 target_compile_options(dem_compile_options INTERFACE -fno-math-errno)
 if(DEM_SANITIZE)
   # -O1, as the AddressSanitizer documentation advises for usable speed (the -O0 sanitizer
