@@ -346,7 +346,22 @@ std::vector<std::string> attribute_names(hid_t obj, const std::string& path, con
   return names;
 }
 
-std::vector<std::string> link_names(hid_t group, const std::string& path, const std::string& where);
+// Names of the links in a group, in name order.
+std::vector<std::string> link_names(hid_t group, const std::string& path, const std::string& where) {
+  H5G_info_t info{};
+  check(H5Gget_info(group, &info), path, "H5Gget_info(" + where + ")");
+  std::vector<std::string> names;
+  for (hsize_t k = 0; k < info.nlinks; ++k) {
+    const ssize_t length = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (length < 0) fail(path, "H5Lget_name_by_idx(" + where + ")");
+    std::string name(static_cast<std::size_t>(length) + 1, '\0');
+    if (H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT) < 0)
+      fail(path, "H5Lget_name_by_idx(" + where + ")");
+    name.resize(static_cast<std::size_t>(length));
+    names.push_back(std::move(name));
+  }
+  return names;
+}
 
 // A StateRecord as one group: scalars as attributes, arrays as datasets. The group may hold
 // an older record (a checkpoint slot is rewritten in place): its entries that this record
@@ -422,22 +437,6 @@ bool has_link(hid_t group, const std::string& name, const std::string& path) {
   return exists > 0;
 }
 
-// Names of the links in a group, in name order.
-std::vector<std::string> link_names(hid_t group, const std::string& path, const std::string& where) {
-  H5G_info_t info{};
-  check(H5Gget_info(group, &info), path, "H5Gget_info(" + where + ")");
-  std::vector<std::string> names;
-  for (hsize_t k = 0; k < info.nlinks; ++k) {
-    const ssize_t length = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
-    if (length < 0) fail(path, "H5Lget_name_by_idx(" + where + ")");
-    std::string name(static_cast<std::size_t>(length) + 1, '\0');
-    if (H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT) < 0)
-      fail(path, "H5Lget_name_by_idx(" + where + ")");
-    name.resize(static_cast<std::size_t>(length));
-    names.push_back(std::move(name));
-  }
-  return names;
-}
 
 hsize_t dataset_length(hid_t ds, const std::string& path, const std::string& what) {
   Hid space = make(H5Dget_space(ds), H5Sclose, path, "H5Dget_space(" + what + ")");

@@ -124,7 +124,7 @@ class NeighborSearch {
 
   // For incremental updates (dem/neighbor/neighbor_update.hpp): all reference positions, or
   // particle i's (re-binned at x), and an update counted as a build.
-  // All of them clears a re-centring's shift. One of them is refused while the references
+  // Setting all of them clears a re-centring's shift; one of them is refused while the references
   // are shifted (the others' would lose the shift): after a re-centring every particle is
   // re-binned (NeighborUpdate::rebuild_all, as System::build_neighbor_lists does).
   void set_reference_positions(const std::vector<Vec3>& x) {
