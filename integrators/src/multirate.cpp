@@ -102,17 +102,13 @@ void Multirate::macro_step(System& system, double opening_kick, double h, double
       predicted_velocity_[kept.i] = p.velocity[kept.i] + kept.acceleration * (0.5 * h);
   }
   // The slow forces at the predicted velocities; then back to v(t + h/2) for the closing kick.
-  // In restricted mode only the stepped particles' predictions are current: the velocities
-  // are exchanged per stepped particle there, the others' left as they are.
-  const auto exchange_velocities = [&] {
-    if (!system.restricted())
-      p.velocity.swap(predicted_velocity_);
-    else
-      system.for_each_stepped_particle([&](std::size_t i) { std::swap(p.velocity[i], predicted_velocity_[i]); });
-  };
-  if (settings_.predict_dashpot_velocity) exchange_velocities();
+  // The two arrays are swapped whole. In restricted mode only the stepped particles'
+  // predictions are current, and the forces read only theirs: the restricted lists hold the
+  // pairs of two stepped particles, the bonding terms those of cohesive ones (always
+  // stepped), the walls' candidates are stepped ones (System::restrict_to).
+  if (settings_.predict_dashpot_velocity) p.velocity.swap(predicted_velocity_);
   system.compute_forces(ForceGroup::slow);
-  if (settings_.predict_dashpot_velocity) exchange_velocities();
+  if (settings_.predict_dashpot_velocity) p.velocity.swap(predicted_velocity_);
   // The dashpot jumps of the linear contacts that began or ended inside the step, located.
   if (onsets_enabled_)
     onsets_located_ += onsets_.correct(system, t0, h, settings_.predict_dashpot_velocity ? predicted_velocity_ : p.velocity,
