@@ -220,6 +220,10 @@ if(DEM_SANITIZE)
   target_compile_definitions(test_hybrid_certificates PRIVATE DEM_TEST_SHORT)  # 6 s in Release, ~15x under the sanitizers
 endif()
 
+# In restricted mode the forces read the stepped particles' velocities only (the multirate
+# step swaps whole velocity arrays on it).
+dem_add_test(test_restricted_forces test_main.cpp test_restricted_forces.cpp)
+
 # --- issue 9: python reader (python/dem_h5) and examples/ ---
 execute_process(COMMAND ${DEM_PYTHON} -c "import pandas, networkx" RESULT_VARIABLE DEM_PYTHON_PANDAS OUTPUT_QUIET ERROR_QUIET)
 if(NOT DEM_PYTHON_PANDAS EQUAL 0)
