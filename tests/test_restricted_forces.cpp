@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <string>
 #include <vector>
 
@@ -46,8 +45,9 @@ std::vector<std::uint32_t> lower_quarter_and_cohesive(const System& system) {
 
 TEST_CASE("restricted mode: the forces read the stepped particles' velocities only") {
   // Fixed steps first, to a state with contacts: the paper's lattice starts touching at rest
-  // (no linear contact has overlap > 0, no velocity is read), the gas's lattice 1 d apart.
-  // The gas smaller (1024 particles) and faster (2 m/s), so that it has collisions by 5e-5 s.
+  // (no linear contact has overlap > 0, no velocity is read), the gas's particles apart (a
+  // lattice of spacing 2 d). The gas smaller (1024 particles) and faster (2 m/s), so that it
+  // has collisions by 5e-5 s.
   struct Case {
     std::string name;
     std::vector<std::string> overrides;
